@@ -1,0 +1,71 @@
+"""Small helpers that raise clear errors naming the parameter, its value and the range."""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+__all__ = ["SceneError", "check_int", "check_real", "check_choice", "check_bool"]
+
+
+class SceneError(ValueError):
+    """A scene (or solver option) is invalid; the message names field, value and range."""
+
+
+def _fmt(value):
+    return repr(value)
+
+
+def check_bool(name, value):
+    if not isinstance(value, bool | numbers.Integral) or isinstance(value, float):
+        raise SceneError(f"{name} = {_fmt(value)} is not a boolean (expected true or false)")
+    if not isinstance(value, bool):
+        raise SceneError(f"{name} = {_fmt(value)} is not a boolean (expected true or false)")
+    return bool(value)
+
+
+def check_int(name, value, *, lo=None, hi=None):
+    """Return ``value`` as int, raising :class:`SceneError` unless lo <= value <= hi."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise SceneError(f"{name} = {_fmt(value)} is not an integer")
+    value = int(value)
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise SceneError(f"{name} = {value} is out of range: allowed {_range(lo, hi)}")
+    return value
+
+
+def check_real(name, value, *, lo=None, hi=None, lo_open=False, hi_open=False):
+    """Return ``value`` as a finite float inside the range, else raise :class:`SceneError`."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise SceneError(f"{name} = {_fmt(value)} is not a real number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise SceneError(f"{name} = {value} is not finite: allowed {_range(lo, hi, lo_open, hi_open)}")
+    bad_lo = lo is not None and (value <= lo if lo_open else value < lo)
+    bad_hi = hi is not None and (value >= hi if hi_open else value > hi)
+    if bad_lo or bad_hi:
+        raise SceneError(
+            f"{name} = {value!r} is out of range: allowed {_range(lo, hi, lo_open, hi_open)}"
+        )
+    return value
+
+
+def check_choice(name, value, choices):
+    if value not in choices:
+        raise SceneError(f"{name} = {_fmt(value)} is not one of {', '.join(map(repr, choices))}")
+    return value
+
+
+def _range(lo, hi, lo_open=False, hi_open=False):
+    left = "(" if lo_open else "["
+    right = ")" if hi_open else "]"
+    if lo is None and hi is None:
+        return "any value"
+    if hi is None:
+        return f"{'>' if lo_open else '>='} {lo}"
+    if lo is None:
+        return f"{'<' if hi_open else '<='} {hi}"
+    return f"{left}{lo}, {hi}{right}"

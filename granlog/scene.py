@@ -1,0 +1,366 @@
+"""The scene: the full description of a run (model, initial state, times, solver, outputs).
+
+A :class:`Scene` is validated when it is made, so that bad input raises a
+:class:`~granlog.SceneError` naming the field, its value and the allowed range
+before any work starts. Scenes round-trip exactly through TOML.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from ._validate import SceneError, check_bool, check_choice, check_int, check_real
+from .mobility import MOBILITIES, stability_bound
+
+__all__ = ["Scene", "SceneError", "SOLVERS", "ORIGINS", "log_times", "T_LIMIT"]
+
+SOLVERS = ("map", "ode", "meanfield", "asymptotic", "auto")
+ORIGINS = ("start", "gap")
+#: Largest model time a scene may ask for: float64 still resolves a unit step there
+#: for the map (2**53 ~ 9e15); we keep a decade of margin.
+T_LIMIT = 1e15
+#: Largest lattice a scene may ask for (memory: one float64 profile is 8 L bytes per seed).
+L_LIMIT = 100_000_000
+
+
+def log_times(t_max, n_times, *, integer=True):
+    """Default output times: 0, then ``n_times`` log-spaced times from 1 to ``t_max``.
+
+    With ``integer=True`` (the map counts whole steps) the times are rounded to
+    integers and repeated values dropped, so the result may hold fewer than
+    ``n_times + 1`` entries at small ``t_max``.
+    """
+    t = np.logspace(0.0, math.log10(t_max), n_times) if t_max >= 1 else np.array([t_max])
+    if integer:
+        t = np.unique(np.round(t))
+    return np.concatenate([[0.0], t]).astype(np.float64)
+
+
+@dataclass(eq=False)
+class Scene:
+    """Full description of a granlog run.
+
+    Parameters
+    ----------
+    L : int
+        Number of lattice sites (z = 1..L), L >= 2.
+    gamma : float
+        Tapping parameter gamma > 0 of the mobility.
+    D : float
+        Rate constant D > 0 (the map's step is D times the flux difference).
+    mobility : {"exponential", "fermi"}
+        Mobility law: Eq. (5) or the Fermi-like law of the Discussion.
+    initial : "uniform" or array_like
+        ``"uniform"``: for seed s, ``numpy.random.default_rng(s).uniform(low, high, L)``;
+        or an explicit array of shape (L,) (every seed) or (n_seeds, L).
+    low, high : float
+        Bounds of the uniform initial densities, 0 <= low <= high <= 1.
+    seeds : int or list of int
+        A count n (seeds 0..n-1) or an explicit list of non-negative integers.
+    t_max : float
+        Last output time (model time, counted from the origin).
+    n_times : int
+        Number of log-spaced output times between 1 and t_max (0 is added).
+    times : list of float, optional
+        Explicit output times (non-negative, strictly increasing); overrides
+        t_max / n_times.
+    origin : {"start", "gap"}
+        Time origin: the initial state, or per seed the first step at which the
+        interface gap rises to ``gap_threshold`` from below (the paper's choice).
+    gap_threshold : float
+        Gap that starts the clock when origin = "gap", in (0, 1]. Default 0.8.
+    interface_threshold : float
+        A site is occupied when rho > interface_threshold (in (0, 0.1)); the interface
+        is the top-most occupied site. Default 1e-6.
+    origin_max : float
+        Largest number of steps (map) or model time (ode) searched for the gap origin.
+    solver : {"map", "ode", "meanfield", "asymptotic", "auto"}
+        Which level of the model to solve (see docs/solvers.md).
+    rtol, atol : float
+        Error tolerances of the adaptive solvers, in (0, 0.1).
+    profiles : bool
+        Store rho(seed, time, z) at every output time (off by default).
+    check : bool
+        Enforce the stability bound D <= min(1, 1/M(gamma)) of the map (default).
+        With ``check=False`` a run that leaves [0, 1] stops with seed, step and site.
+    meanfield_prefactor : float
+        Prefactor k of the mean-field equation B da/dt = k D a^2 m(...) (Eq. (23) has 1).
+    target_error : float
+        Error target in ``density`` for ``solver = "auto"``.
+    start_from : str, optional
+        Path of an archive whose last state (``rho_last``) is the initial state.
+    name : str
+        Free label.
+    """
+
+    L: int = 1024
+    gamma: float = 1.0
+    D: float = 1.0
+    mobility: str = "exponential"
+    initial: Any = "uniform"
+    low: float = 0.0
+    high: float = 1.0
+    seeds: Any = 1
+    t_max: float = 1e6
+    n_times: int = 50
+    times: Any = None
+    origin: str = "start"
+    gap_threshold: float = 0.8
+    interface_threshold: float = 1e-6
+    origin_max: float = 1e8
+    solver: str = "map"
+    rtol: float = 1e-8
+    atol: float = 1e-12
+    profiles: bool = False
+    check: bool = True
+    meanfield_prefactor: float = 1.0
+    target_error: float = 1e-6
+    start_from: Any = None
+    name: str = ""
+    sweep: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.validate()
+
+    # ------------------------------------------------------------------ validation
+    def validate(self):
+        """Check every field; raise :class:`SceneError` naming field, value and range."""
+        self.L = check_int("L", self.L, lo=2, hi=L_LIMIT)
+        self.gamma = check_real("gamma", self.gamma, lo=0.0, lo_open=True)
+        self.D = check_real("D", self.D, lo=0.0, lo_open=True)
+        check_choice("mobility", self.mobility, MOBILITIES)
+        self.low = check_real("low", self.low, lo=0.0, hi=1.0)
+        self.high = check_real("high", self.high, lo=0.0, hi=1.0)
+        if self.low > self.high:
+            raise SceneError(f"low = {self.low} > high = {self.high}: need 0 <= low <= high <= 1")
+        self._check_seeds()
+        self._check_initial()
+        self.t_max = check_real("t_max", self.t_max, lo=0.0, hi=T_LIMIT, lo_open=True)
+        self.n_times = check_int("n_times", self.n_times, lo=1, hi=1_000_000)
+        if self.times is not None:
+            self._check_times()
+        check_choice("origin", self.origin, ORIGINS)
+        self.gap_threshold = check_real(
+            "gap_threshold", self.gap_threshold, lo=0.0, hi=1.0, lo_open=True
+        )
+        self.interface_threshold = check_real(
+            "interface_threshold", self.interface_threshold, lo=0.0, hi=0.1, lo_open=True,
+            hi_open=True,
+        )
+        self.origin_max = check_real("origin_max", self.origin_max, lo=1.0, hi=T_LIMIT)
+        check_choice("solver", self.solver, SOLVERS)
+        self.rtol = check_real("rtol", self.rtol, lo=0.0, hi=0.1, lo_open=True, hi_open=True)
+        self.atol = check_real("atol", self.atol, lo=0.0, hi=0.1, lo_open=True, hi_open=True)
+        self.profiles = check_bool("profiles", self.profiles)
+        self.check = check_bool("check", self.check)
+        self.meanfield_prefactor = check_real(
+            "meanfield_prefactor", self.meanfield_prefactor, lo=0.0, lo_open=True
+        )
+        self.target_error = check_real(
+            "target_error", self.target_error, lo=0.0, hi=0.1, lo_open=True, hi_open=True
+        )
+        if self.start_from is not None and not isinstance(self.start_from, str | Path):
+            raise SceneError(f"start_from = {self.start_from!r} is not a path")
+        if self.start_from is not None:
+            self.start_from = str(self.start_from)
+        if not isinstance(self.name, str):
+            raise SceneError(f"name = {self.name!r} is not a string")
+        if not isinstance(self.sweep, dict):
+            raise SceneError(f"sweep = {self.sweep!r} is not a table of lists")
+        if self.sweep:
+            from .sweep import validate_sweep  # noqa: PLC0415 (sweeps are optional)
+
+            validate_sweep(self)
+        if self.check and self.solver == "map":
+            bound = stability_bound(self.gamma, self.mobility)
+            if self.D > bound * (1 + 1e-12):
+                raise SceneError(
+                    f"D = {self.D!r} is above the stability bound of the map for "
+                    f"gamma = {self.gamma!r} ({self.mobility} mobility): allowed 0 < D <= "
+                    f"{bound:.6g} (= min(1, 1/M(gamma)), docs/model.md); pass check = false "
+                    "to run past it"
+                )
+        if self.solver == "map":
+            if self.times is not None and np.any(self.times != np.round(self.times)):
+                raise SceneError(
+                    f"times = {self.times_list()!r}: the map counts whole steps, so times "
+                    "must be integers"
+                )
+        if self.profiles and self.solver in ("meanfield", "asymptotic"):
+            raise SceneError(
+                f"profiles = true with solver = {self.solver!r}: that solver has no "
+                "profiles rho(z); use solver = 'map' or 'ode'"
+            )
+
+    def _check_seeds(self):
+        s = self.seeds
+        if isinstance(s, bool):
+            raise SceneError(f"seeds = {s!r} is neither a count nor a list of integers")
+        if isinstance(s, int | np.integer):
+            self.seeds = check_int("seeds", s, lo=1, hi=10_000_000)
+            return
+        if isinstance(s, list | tuple | np.ndarray):
+            out = [check_int("seeds[]", v, lo=0, hi=2**63 - 1) for v in list(s)]
+            if not out:
+                raise SceneError("seeds = [] is empty: give a count >= 1 or a list of seeds")
+            if len(set(out)) != len(out):
+                raise SceneError(f"seeds = {out!r} has repeated values")
+            self.seeds = out
+            return
+        raise SceneError(f"seeds = {s!r} is neither a count nor a list of integers")
+
+    def _check_initial(self):
+        init = self.initial
+        if isinstance(init, str):
+            if init != "uniform":
+                raise SceneError(
+                    f"initial = {init!r} is not 'uniform' or an array of shape (L,) or "
+                    "(n_seeds, L)"
+                )
+            return
+        try:
+            arr = np.array(init, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise SceneError(f"initial is not a numeric array: {exc}") from None
+        n = self.n_seeds
+        if arr.shape not in ((self.L,), (n, self.L)):
+            raise SceneError(
+                f"initial has shape {arr.shape}: allowed ({self.L},) or ({n}, {self.L}) "
+                f"for L = {self.L} and {n} seeds"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise SceneError("initial holds non-finite densities: allowed [0, 1]")
+        if arr.min() < 0 or arr.max() > 1:
+            raise SceneError(
+                f"initial holds densities from {arr.min()!r} to {arr.max()!r}: allowed [0, 1]"
+            )
+        self.initial = arr
+
+    def _check_times(self):
+        try:
+            t = np.array(self.times, dtype=np.float64).ravel()
+        except (TypeError, ValueError):
+            raise SceneError(f"times = {self.times!r} is not a list of numbers") from None
+        if t.size == 0:
+            raise SceneError("times = [] is empty")
+        if not np.all(np.isfinite(t)) or t.min() < 0 or t.max() > T_LIMIT:
+            raise SceneError(
+                f"times = {t.tolist()!r}: every time must be finite and in [0, {T_LIMIT:g}]"
+            )
+        if np.any(np.diff(t) <= 0):
+            raise SceneError(f"times = {t.tolist()!r} is not strictly increasing")
+        self.times = t
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def seed_list(self):
+        """The seeds as a list of ints."""
+        return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
+
+    @property
+    def n_seeds(self):
+        return self.seeds if isinstance(self.seeds, int) else len(self.seeds)
+
+    def output_times(self):
+        """Output times (float64), relative to the origin."""
+        if self.times is not None:
+            return np.asarray(self.times, dtype=np.float64)
+        return log_times(self.t_max, self.n_times, integer=self.solver == "map")
+
+    def times_list(self):
+        return None if self.times is None else [float(v) for v in np.ravel(self.times)]
+
+    def replace(self, **changes):
+        """A new scene with some fields changed (validated again)."""
+        d = self.to_dict()
+        d.update(changes)
+        return Scene(**d)
+
+    # ------------------------------------------------------------------ I/O
+    def to_dict(self):
+        """Plain-Python dict of every field (arrays as nested lists, None kept)."""
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                v = v.tolist()
+            elif isinstance(v, dict):
+                v = {k: (list(x) if isinstance(x, tuple | np.ndarray) else x) for k, x in v.items()}
+            out[f.name] = v
+        return out
+
+    def to_toml(self, path=None):
+        """TOML text of the scene (fields that are None are left out); write it if ``path``."""
+        d = {k: v for k, v in self.to_dict().items() if v is not None}
+        sweep = d.pop("sweep", {})
+        if sweep:
+            d["sweep"] = sweep
+        text = tomli_w.dumps(d)
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    @classmethod
+    def from_toml(cls, source):
+        """Read a scene from a TOML file path or TOML text.
+
+        Raises
+        ------
+        SceneError
+            Naming the file and the problem: a malformed file, unknown keys, wrong types.
+        """
+        label = "<text>"
+        if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source
+                                        and "=" not in source):
+            path = Path(source)
+            label = str(path)
+            try:
+                text = path.read_text()
+            except OSError as exc:
+                raise SceneError(f"scene file {label}: cannot read it ({exc.strerror})") from None
+        else:
+            text = source
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise SceneError(f"scene file {label}: malformed TOML ({exc})") from None
+        return cls.from_dict(data, label=label)
+
+    @classmethod
+    def from_dict(cls, data, *, label="<dict>"):
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise SceneError(
+                f"scene {label}: unknown key(s) {', '.join(unknown)}; known keys are "
+                f"{', '.join(sorted(known))}"
+            )
+        try:
+            return cls(**data)
+        except SceneError as exc:
+            raise SceneError(f"scene {label}: {exc}") from None
+
+    def __eq__(self, other):
+        if not isinstance(other, Scene):
+            return NotImplemented
+        a, b = self.to_dict(), other.to_dict()
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+
+    __hash__ = None
+
+    def copy(self):
+        return dataclasses.replace(self)
+
+
+def _same(x, y):
+    if isinstance(x, list) or isinstance(y, list):
+        return np.array_equal(np.asarray(x, dtype=object), np.asarray(y, dtype=object))
+    return x == y
