@@ -1,0 +1,1 @@
+"""Compiled numerical kernels (numba). No xarray, files or plotting here."""
