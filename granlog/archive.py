@@ -19,6 +19,9 @@ __all__ = ["to_netcdf", "open_archive", "ArchiveError", "REQUIRED_VARIABLES"]
 #: Variables each kind of archive must hold (``granlog_kind`` attribute).
 REQUIRED_VARIABLES = {
     "run": ("density", "H", "mass", "interface", "gap"),
+    "fit_knight": ("value", "stderr", "success"),
+    "fit_profile": ("value", "stderr", "success"),
+    "compare": ("value", "success"),
 }
 
 

@@ -1,0 +1,52 @@
+# granlog: the two commands of the README, and a few more.
+#   make demo   creates .venv, installs granlog, runs the paper reproduction (granlog paper)
+#   make test   creates .venv, installs granlog with its test extras, runs the whole test suite
+# Both are idempotent: a second call installs nothing.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+OUT    ?= demo-out
+export FIPY_SOLVERS := scipy
+export MPLBACKEND := Agg
+
+.PHONY: demo test test-slow lint bench validate stress clean venv
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+# one stamp per set of extras; rebuilt only when pyproject.toml changes
+$(VENV)/.installed-demo: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[plot,distributed]'
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[all]'
+	touch $@ $(VENV)/.installed-demo
+
+venv: $(VENV)/.installed-test
+
+demo: $(VENV)/.installed-demo
+	$(BIN)/granlog paper -o $(OUT)
+
+test: $(VENV)/.installed-test
+	$(BIN)/python -m pytest -n 2 -m "not slow"
+
+test-slow: $(VENV)/.installed-test
+	$(BIN)/python -m pytest -n 2 -m slow
+
+lint: $(VENV)/.installed-test
+	$(BIN)/ruff check granlog validation benchmarks tests
+
+bench: $(VENV)/.installed-test
+	$(BIN)/granlog bench -o bench-out
+
+validate: $(VENV)/.installed-test
+	$(BIN)/granlog validate -o validation-out
+
+stress: $(VENV)/.installed-test
+	$(BIN)/granlog stress -o stress-out
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache demo-out bench-out validation-out stress-out
