@@ -9,19 +9,22 @@ import numpy as np
 from ._validate import SceneError
 from .dataset import to_dataset
 from .initial import initial_profiles
+from .observables import mean_density
 from .solvers import get_solver
 
 __all__ = ["run", "start_state"]
 
 
 def start_state(scene):
-    """Seeds, initial profiles (n, L) and absolute start times (n,) of a scene.
+    """Seeds, initial profiles (n, L), absolute start times (n,) and mass of a scene.
 
     With ``scene.start_from`` the state is the archive's ``rho_last`` and ``t_last``
-    (the archive's seeds are used); otherwise :func:`granlog.initial.initial_profiles`.
+    (the archive's seeds are used) and the mass B is the archive's (the mass of the
+    original start, so that ``density`` continues bit for bit); otherwise
+    :func:`granlog.initial.initial_profiles` and mass None (computed by the solver).
     """
     if scene.start_from is None:
-        return scene.seed_list, initial_profiles(scene), np.zeros(scene.n_seeds)
+        return scene.seed_list, initial_profiles(scene), np.zeros(scene.n_seeds), None
     from .archive import open_archive
 
     prev = open_archive(scene.start_from, kind="run")
@@ -36,7 +39,8 @@ def start_state(scene):
             f"start_from = {scene.start_from!r}: the archive has L = {rho.shape[1]}, the "
             f"scene L = {scene.L}"
         )
-    return [int(s) for s in prev["seed"].values], rho, prev["t_last"].values.astype(float)
+    seeds = [int(s) for s in prev["seed"].values]
+    return seeds, rho, prev["t_last"].values.astype(float), prev["mass"].values
 
 
 def _progress_bar(total, enabled, desc):
@@ -76,7 +80,7 @@ def run(scene, client=None, progress=None):
         from .sweep import run_sweep
 
         return run_sweep(scene, client=client, progress=progress)
-    seeds, rho0, t_start = start_state(scene)
+    seeds, rho0, t_start, mass = start_state(scene)
     solve = get_solver(scene.solver)
     times = scene.output_times()
     kwargs = {}
@@ -105,4 +109,6 @@ def run(scene, client=None, progress=None):
             bar.close()
     if scene.start_from is not None:
         result.time = times
+        result.mass = mass
+        result.density = mean_density(mass[:, None], result.H)
     return to_dataset(result, scene, seeds)
