@@ -16,7 +16,11 @@ def numpy_flux(rho, gamma, law):
         r, s = rho[i], 1.0 - rho[i - 1]
         if r > 0 and s > 0:
             a = r / s
-            m = np.exp(-a / gamma) if law == "exponential" else 1.0 / (1.0 + np.exp((a - 1) / gamma))
+            m = (
+                np.exp(-a / gamma)
+                if law == "exponential"
+                else 1.0 / (1.0 + np.exp((a - 1) / gamma))
+            )
             F[i] = r * m
     return F
 
@@ -40,14 +44,20 @@ def numpy_map_vec(rho, steps, gamma, D, law="exponential"):
             s = 1.0 - below
             ok = (rho > 0) & (s > 0)
             a = np.where(ok, rho / np.where(ok, s, 1.0), 0.0)
-            m = np.exp(-a / gamma) if law == "exponential" else 1.0 / (1.0 + np.exp((a - 1) / gamma))
+            m = (
+                np.exp(-a / gamma)
+                if law == "exponential"
+                else 1.0 / (1.0 + np.exp((a - 1) / gamma))
+            )
             f = np.where(ok, rho * m, 0.0)
             F = np.concatenate((f, [0.0]))
             rho = rho + D * (F[1:] - F[:-1])
     return rho
 
 
-requires_fipy = pytest.mark.skipif(importlib.util.find_spec("fipy") is None,
-                                   reason="needs the validation extra (FiPy)")
-requires_distributed = pytest.mark.skipif(importlib.util.find_spec("distributed") is None,
-                                          reason="needs dask.distributed")
+requires_fipy = pytest.mark.skipif(
+    importlib.util.find_spec("fipy") is None, reason="needs the validation extra (FiPy)"
+)
+requires_distributed = pytest.mark.skipif(
+    importlib.util.find_spec("distributed") is None, reason="needs dask.distributed"
+)

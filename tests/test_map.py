@@ -21,8 +21,17 @@ def test_profiles_match_numpy_twin(law, case):
     low = float(rng.uniform(0, 0.5))
     high = float(rng.uniform(low, 1.0))
     steps = 3000
-    s = Scene(L=L, gamma=gamma, D=D, mobility=law, low=low, high=high, seeds=[case, 7],
-              times=[0, 17, steps], profiles=True)
+    s = Scene(
+        L=L,
+        gamma=gamma,
+        D=D,
+        mobility=law,
+        low=low,
+        high=high,
+        seeds=[case, 7],
+        times=[0, 17, steps],
+        profiles=True,
+    )
     ds = granlog.run(s, progress=False)
     for j, seed in enumerate(s.seed_list):
         rho0 = np.random.default_rng(seed).uniform(low, high, L)
@@ -39,12 +48,16 @@ def test_invariants_mass_H_bounds():
     ds = granlog.run(s, progress=False)
     rho = ds.rho.values
     mass = rho.sum(axis=-1)
-    np.testing.assert_allclose(mass, np.broadcast_to(ds.mass.values[:, None], mass.shape), rtol=1e-12)
+    np.testing.assert_allclose(
+        mass, np.broadcast_to(ds.mass.values[:, None], mass.shape), rtol=1e-12
+    )
     assert np.all(np.diff(ds.H.values, axis=1) <= 1e-9 * ds.H.values[:, 1:])
     assert rho.min() >= 0.0 and rho.max() <= 1.0 + 1e-12
     z = np.arange(1, 201)
     np.testing.assert_allclose(ds.H.values, (rho * z).sum(-1), rtol=1e-12)
-    np.testing.assert_allclose(ds.density.values, ds.mass.values[:, None] ** 2 / (2 * ds.H.values), rtol=1e-14)
+    np.testing.assert_allclose(
+        ds.density.values, ds.mass.values[:, None] ** 2 / (2 * ds.H.values), rtol=1e-14
+    )
 
 
 def test_H_decrease_equals_total_interior_flux():
@@ -107,8 +120,12 @@ def test_gap_origin_is_first_upcrossing():
     gaps = np.array(gaps)
     up = np.nonzero((gaps[:-1] < 0.8) & (gaps[1:] >= 0.8))[0]
     assert up[0] + 1 == t0
-    np.testing.assert_allclose(ds.rho.values[0, 0], numpy_map_vec(
-        np.random.default_rng(3).uniform(0, 1, L), t0, 1.0, 1.0), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(
+        ds.rho.values[0, 0],
+        numpy_map_vec(np.random.default_rng(3).uniform(0, 1, L), t0, 1.0, 1.0),
+        rtol=1e-12,
+        atol=1e-14,
+    )
 
 
 def test_seed_batches_are_independent():
