@@ -44,13 +44,15 @@ def start_state(scene):
 
 
 def _progress_bar(total, enabled, desc):
+    """A tqdm bar over model time (solvers call ``progress(dt)`` as they advance)."""
     if enabled is None:
         enabled = sys.stderr.isatty()
     if not enabled:
         return None
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc=desc, unit="output", leave=False)
+    return tqdm(total=float(total), desc=desc, unit="t", unit_scale=True, leave=False,
+                bar_format="{l_bar}{bar}| t = {n:.3g} of {total:.3g} [{elapsed}<{remaining}]")
 
 
 def run(scene, client=None, progress=None):
@@ -100,7 +102,7 @@ def run(scene, client=None, progress=None):
         rel = times - t0
     else:
         rel = times
-    bar = _progress_bar(len(times), progress, f"granlog {scene.solver}")
+    bar = _progress_bar(max(float(rel[-1]), 1.0), progress, f"granlog {scene.solver}")
     try:
         result = solve(scene, rho0, rel, progress=None if bar is None else bar.update,
                        seeds=seeds, **kwargs)

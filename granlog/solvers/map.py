@@ -41,7 +41,7 @@ def solve_map(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
     times : ndarray of int-valued float
         Output step counts relative to the origin, non-decreasing.
     progress : callable, optional
-        ``progress(k)`` is called after each output time with k = 1.
+        ``progress(dt)`` is called after each output time with the steps just made.
     seeds : list of int, optional
         Seed labels, for error messages.
     t_start : ndarray, shape (n,), optional
@@ -110,8 +110,8 @@ def solve_map(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
         H[:, k], iface[:, k], gap[:, k] = h, b, g
         if prof is not None:
             prof[:, k, :] = rho
-        if progress is not None:
-            progress(1)
+        if progress is not None and nsteps > 0:
+            progress(nsteps)
     return SolverResult(
         time=np.asarray(times, dtype=np.float64),
         density=mean_density(B[:, None], H),
