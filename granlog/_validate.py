@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import numbers
 
+import numpy as np
+
 __all__ = ["SceneError", "check_int", "check_real", "check_choice", "check_bool"]
 
 
@@ -17,11 +19,10 @@ def _fmt(value):
 
 
 def check_bool(name, value):
-    if not isinstance(value, bool | numbers.Integral) or isinstance(value, float):
-        raise SceneError(f"{name} = {_fmt(value)} is not a boolean (expected true or false)")
-    if not isinstance(value, bool):
-        raise SceneError(f"{name} = {_fmt(value)} is not a boolean (expected true or false)")
-    return bool(value)
+    """Return ``value`` as bool; only true/false (Python or NumPy booleans) are accepted."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise SceneError(f"{name} = {_fmt(value)} is not a boolean (expected true or false)")
 
 
 def check_int(name, value, *, lo=None, hi=None):
@@ -54,9 +55,15 @@ def check_real(name, value, *, lo=None, hi=None, lo_open=False, hi_open=False):
 
 
 def check_choice(name, value, choices):
-    if value not in choices:
-        raise SceneError(f"{name} = {_fmt(value)} is not one of {', '.join(map(repr, choices))}")
-    return value
+    """Return the entry of ``choices`` equal to ``value`` (same type), else raise SceneError."""
+    if not isinstance(value, np.ndarray):
+        for c in choices:
+            try:
+                if isinstance(value, type(c)) and value == c:
+                    return c
+            except (TypeError, ValueError):
+                break
+    raise SceneError(f"{name} = {_fmt(value)} is not one of {', '.join(map(repr, choices))}")
 
 
 def _range(lo, hi, lo_open=False, hi_open=False):

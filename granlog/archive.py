@@ -56,15 +56,50 @@ def to_netcdf(ds, path, *, complevel=4):
     path = Path(path)
     if not path.parent.exists():
         raise ArchiveError(f"archive {path}: folder {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    if path.is_dir():
+        raise ArchiveError(f"archive {path}: is a folder; give a file name (RUN.nc)")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".nc.tmp", dir=path.parent)
     os.close(fd)
     try:
         ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=_encoding(ds, complevel))
+        # mkstemp makes the file private (0600); give it the mode a plain open() would
+        os.chmod(tmp, 0o666 & ~_umask())
+        _fsync(tmp)  # the data reach the disk before the name does
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    _fsync(path.parent)
     return path
+
+
+def _read_umask():
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+#: The process umask, read once at import (os.umask can only be read by setting it, which
+#: would race with threads creating files).
+_UMASK = _read_umask()
+
+
+def _umask():
+    return _UMASK
+
+
+def _fsync(path):
+    """fsync a file or a folder; folders cannot be opened for this on every OS."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def open_archive(path, *, kind=None, chunks=None):
@@ -83,23 +118,66 @@ def open_archive(path, *, kind=None, chunks=None):
     FileNotFoundError
         The file does not exist.
     ArchiveError
-        Truncated or unreadable file, not a granlog archive, or a required variable missing.
+        Empty, truncated or damaged file, a file that is not NetCDF (checked from its
+        first bytes), a NetCDF file not written by granlog (no ``granlog_version``), an
+        archive of another kind, or a required variable missing or with the wrong dims.
+        The message names the file and the problem.
     """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"archive {path}: no such file")
+    if path.is_dir():
+        raise ArchiveError(f"archive {path}: is a folder, not a NetCDF file")
+    _check_signature(path)
+    ds = None
     try:
         ds = xr.open_dataset(path, engine="netcdf4", chunks=chunks)
         if chunks is None:
             ds.load()
             ds.close()
-    except (OSError, ValueError, RuntimeError, KeyError, IndexError) as exc:
+    except Exception as exc:  # noqa: BLE001 (any failure to decode the file is the file's)
+        if ds is not None:
+            ds.close()
         raise ArchiveError(
-            f"archive {path}: not a readable NetCDF file (truncated or another format): {exc}"
+            f"archive {path}: not a readable NetCDF file (truncated or damaged): "
+            f"{type(exc).__name__}: {exc}"
         ) from None
+    try:
+        _check_contents(ds, path, kind)
+    except ArchiveError:
+        ds.close()
+        raise
+    return ds
+
+
+#: First bytes of the NetCDF formats: classic / 64-bit offset / CDF-5, and NetCDF-4 (HDF5).
+_SIGNATURES = (b"CDF\x01", b"CDF\x02", b"CDF\x05", b"\x89HDF\r\n\x1a\n")
+
+
+def _check_signature(path):
+    with open(path, "rb") as f:
+        head = f.read(8)
+    if not head:
+        raise ArchiveError(f"archive {path}: empty file (0 bytes); was its writer interrupted?")
+    if not any(head.startswith(sig) for sig in _SIGNATURES):
+        raise ArchiveError(
+            f"archive {path}: not a NetCDF file (it starts with {head!r}, not with the "
+            "NetCDF or HDF5 signature)"
+        )
+
+
+#: Dimensions of the run variables that every reader relies on.
+_RUN_DIMS = {
+    "density": ("seed", "time"), "H": ("seed", "time"), "interface": ("seed", "time"),
+    "gap": ("seed", "time"), "mass": ("seed",),
+}
+
+
+def _check_contents(ds, path, kind):
     if "granlog_version" not in ds.attrs:
         raise ArchiveError(
-            f"archive {path}: not a granlog archive (no 'granlog_version' attribute)"
+            f"archive {path}: not a granlog archive (no 'granlog_version' attribute; "
+            "written by another program?)"
         )
     found = ds.attrs.get("granlog_kind", "run")
     if kind is not None and found != kind:
@@ -107,4 +185,10 @@ def open_archive(path, *, kind=None, chunks=None):
     missing = [v for v in REQUIRED_VARIABLES.get(found, ()) if v not in ds.variables]
     if missing:
         raise ArchiveError(f"archive {path}: variable(s) {', '.join(missing)} missing")
-    return ds
+    if found == "run":
+        for name, dims in _RUN_DIMS.items():
+            if ds[name].dims != dims:
+                raise ArchiveError(
+                    f"archive {path}: variable {name} has dims {ds[name].dims}, "
+                    f"expected {dims}"
+                )

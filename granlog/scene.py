@@ -20,7 +20,10 @@ import tomli_w
 from ._validate import SceneError, check_bool, check_choice, check_int, check_real
 from .mobility import MOBILITIES, stability_bound
 
-__all__ = ["Scene", "SceneError", "SOLVERS", "ORIGINS", "log_times", "T_LIMIT"]
+__all__ = [
+    "Scene", "SceneError", "SOLVERS", "ORIGINS", "log_times", "T_LIMIT", "L_LIMIT",
+    "GAMMA_RANGE", "VALUES_LIMIT",
+]
 
 SOLVERS = ("map", "ode", "meanfield", "asymptotic", "auto")
 ORIGINS = ("start", "gap")
@@ -29,6 +32,12 @@ ORIGINS = ("start", "gap")
 T_LIMIT = 1e15
 #: Largest lattice a scene may ask for (memory: one float64 profile is 8 L bytes per seed).
 L_LIMIT = 100_000_000
+#: Allowed gamma: inside it 1/gamma, alpha/gamma and the Fermi bound stay finite and
+#: warning-free in float64 (outside, 1/gamma or (alpha - 1)/gamma overflow).
+GAMMA_RANGE = (1e-100, 1e100)
+#: Largest float64 array a scene may ask for (the state n_seeds x L, or the profiles
+#: n_seeds x n_out x L): 2**30 values = 8 GiB. Larger asks fail here, not after a run.
+VALUES_LIMIT = 2**30
 
 
 def log_times(t_max, n_times, *, integer=True):
@@ -134,9 +143,9 @@ class Scene:
     def validate(self):
         """Check every field; raise :class:`SceneError` naming field, value and range."""
         self.L = check_int("L", self.L, lo=2, hi=L_LIMIT)
-        self.gamma = check_real("gamma", self.gamma, lo=0.0, lo_open=True)
+        self.gamma = check_real("gamma", self.gamma, lo=GAMMA_RANGE[0], hi=GAMMA_RANGE[1])
         self.D = check_real("D", self.D, lo=0.0, lo_open=True)
-        check_choice("mobility", self.mobility, MOBILITIES)
+        self.mobility = check_choice("mobility", self.mobility, MOBILITIES)
         self.low = check_real("low", self.low, lo=0.0, hi=1.0)
         self.high = check_real("high", self.high, lo=0.0, hi=1.0)
         if self.low > self.high:
@@ -147,7 +156,7 @@ class Scene:
         self.n_times = check_int("n_times", self.n_times, lo=1, hi=1_000_000)
         if self.times is not None:
             self._check_times()
-        check_choice("origin", self.origin, ORIGINS)
+        self.origin = check_choice("origin", self.origin, ORIGINS)
         self.gap_threshold = check_real(
             "gap_threshold", self.gap_threshold, lo=0.0, hi=1.0, lo_open=True
         )
@@ -156,11 +165,12 @@ class Scene:
             hi_open=True,
         )
         self.origin_max = check_real("origin_max", self.origin_max, lo=1.0, hi=T_LIMIT)
-        check_choice("solver", self.solver, SOLVERS)
+        self.solver = check_choice("solver", self.solver, SOLVERS)
         self.rtol = check_real("rtol", self.rtol, lo=0.0, hi=0.1, lo_open=True, hi_open=True)
         self.atol = check_real("atol", self.atol, lo=0.0, hi=0.1, lo_open=True, hi_open=True)
         self.profiles = check_bool("profiles", self.profiles)
         self.check = check_bool("check", self.check)
+        self._check_size()
         self.meanfield_prefactor = check_real(
             "meanfield_prefactor", self.meanfield_prefactor, lo=0.0, lo_open=True
         )
@@ -225,6 +235,11 @@ class Scene:
                     f"initial = {init!r} is not 'uniform' or an array of shape (L,) or "
                     "(n_seeds, L)"
                 )
+            if self.high == 0.0:
+                raise SceneError(
+                    "low = high = 0: the column is empty (mass B = 0), so the density "
+                    "B^2 / (2 H) is undefined; need high > 0"
+                )
             return
         try:
             arr = np.array(init, dtype=np.float64)
@@ -242,7 +257,31 @@ class Scene:
             raise SceneError(
                 f"initial holds densities from {arr.min()!r} to {arr.max()!r}: allowed [0, 1]"
             )
+        empty = np.flatnonzero(np.sum(arr.reshape(-1, self.L), axis=1) == 0.0)
+        if empty.size:
+            which = "" if arr.ndim == 1 else f" (row {int(empty[0])})"
+            raise SceneError(
+                f"initial{which} is all zeros: the column is empty (mass B = 0), so the "
+                "density B^2 / (2 H) is undefined"
+            )
         self.initial = arr
+
+    def _check_size(self):
+        """Refuse scenes whose arrays cannot fit (before any work, not after a run)."""
+        n, L = self.n_seeds, self.L
+        if n * L > VALUES_LIMIT:
+            raise SceneError(
+                f"seeds x L = {n} x {L} = {n * L:.3g} densities is too large: allowed "
+                f"<= {VALUES_LIMIT:.3g} ({VALUES_LIMIT * 8 / 2**30:g} GiB of float64)"
+            )
+        if self.profiles:
+            n_out = np.size(self.times) if self.times is not None else self.n_times + 1
+            if n * n_out * L > VALUES_LIMIT:
+                raise SceneError(
+                    f"profiles = true needs seeds x times x L = {n} x {n_out} x {L} = "
+                    f"{n * n_out * L:.3g} densities: allowed <= {VALUES_LIMIT:.3g} "
+                    f"({VALUES_LIMIT * 8 / 2**30:g} GiB); use fewer output times or seeds"
+                )
 
     def _check_times(self):
         try:
@@ -318,16 +357,28 @@ class Scene:
             Naming the file and the problem: a malformed file, unknown keys, wrong types.
         """
         label = "<text>"
-        if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source
-                                        and "=" not in source):
+        if isinstance(source, Path) or (isinstance(source, str) and _looks_like_path(source)):
             path = Path(source)
             label = str(path)
+            if path.is_dir():
+                raise SceneError(f"scene file {label}: is a folder, not a TOML file")
             try:
-                text = path.read_text()
+                raw = path.read_bytes()
             except OSError as exc:
-                raise SceneError(f"scene file {label}: cannot read it ({exc.strerror})") from None
-        else:
+                raise SceneError(
+                    f"scene file {label}: cannot read it ({exc.strerror or exc})"
+                ) from None
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise SceneError(
+                    f"scene file {label}: not UTF-8 text (byte {exc.start}): TOML files are "
+                    "UTF-8; is this a scene file?"
+                ) from None
+        elif isinstance(source, str):
             text = source
+        else:
+            raise SceneError(f"scene source {source!r} is neither a path nor TOML text")
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -336,8 +387,17 @@ class Scene:
 
     @classmethod
     def from_dict(cls, data, *, label="<dict>"):
+        """Make a scene from a plain dict (as read from TOML); errors name ``label``.
+
+        Raises
+        ------
+        SceneError
+            Unknown keys, or an invalid field (the message names the field and the range).
+        """
+        if not isinstance(data, dict):
+            raise SceneError(f"scene {label}: expected a table of fields, got {type(data).__name__}")
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
+        unknown = sorted(set(map(str, data)) - known)
         if unknown:
             raise SceneError(
                 f"scene {label}: unknown key(s) {', '.join(unknown)}; known keys are "
@@ -358,6 +418,18 @@ class Scene:
 
     def copy(self):
         return dataclasses.replace(self)
+
+
+def _looks_like_path(source):
+    """A one-line string that names a file (exists, or ends in .toml, or has no '=')."""
+    if "\n" in source:
+        return False
+    if source.endswith(".toml") or "=" not in source:
+        return True
+    try:
+        return Path(source).is_file()
+    except OSError:
+        return False
 
 
 def _same(x, y):
