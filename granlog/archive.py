@@ -34,7 +34,8 @@ def _encoding(ds, complevel):
     for name, var in ds.variables.items():
         if var.dtype.kind in "OUS" or var.ndim == 0:
             continue
-        chunks = tuple(1 if d == "seed" else n for d, n in zip(var.dims, var.shape, strict=True))
+        batch = {"seed", *ds.attrs.get("sweep_dims", "").split()}  # one chunk per member/seed
+        chunks = tuple(1 if d in batch else n for d, n in zip(var.dims, var.shape, strict=True))
         enc[name] = {"zlib": complevel > 0, "complevel": complevel, "chunksizes": chunks}
         if name in ds.coords:
             enc[name].pop("chunksizes")
@@ -187,6 +188,7 @@ def _check_contents(ds, path, kind):
         raise ArchiveError(f"archive {path}: variable(s) {', '.join(missing)} missing")
     if found == "run":
         for name, dims in _RUN_DIMS.items():
+            dims = (*ds.attrs.get("sweep_dims", "").split(), *dims)  # sweeps: leading dims
             if ds[name].dims != dims:
                 raise ArchiveError(
                     f"archive {path}: variable {name} has dims {ds[name].dims}, "

@@ -189,7 +189,8 @@ class Scene:
             from .sweep import validate_sweep  # noqa: PLC0415 (sweeps are optional)
 
             validate_sweep(self)
-        if self.check and self.solver == "map":
+        # with gamma, D or mobility swept, sweep.validate_sweep checks the bound per member
+        if self.check and self.solver == "map" and not {"gamma", "D", "mobility"} & set(self.sweep):
             bound = stability_bound(self.gamma, self.mobility)
             if self.D > bound * (1 + 1e-12):
                 raise SceneError(
