@@ -9,6 +9,7 @@ __version__ = "0.1.0"
 
 from ._validate import SceneError
 from .archive import ArchiveError, open_archive, to_netcdf
+from .fit import FitError, ensemble_summary, fit_knight, fit_profile
 from .mobility import flux, mobility, stability_bound
 from .run import run
 from .scene import Scene
@@ -28,4 +29,8 @@ __all__ = [
     "flux",
     "mobility",
     "stability_bound",
+    "fit_knight",
+    "fit_profile",
+    "ensemble_summary",
+    "FitError",
 ]

@@ -1,0 +1,127 @@
+"""Fits of relaxation laws to ``density(time)``: the Knight law Eq. (1) and its rivals.
+
+:func:`fit_knight` fits Eq. (1) per seed (and per index of any other dimension, such
+as a sweep's ``gamma`` or ``D``) over a time window. :func:`fit_relaxation` is the
+same routine for any relaxation law of the registry (:mod:`granlog.fit.registry`).
+With ``origin = "gap"`` the run's ``time`` already counts from each seed's origin
+(the instant the interface gap first reaches 0.8), which is the paper's t = 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .core import fit_along
+from .registry import get_law
+from .attrs import fit_attrs
+
+__all__ = ["fit_knight", "fit_relaxation", "time_window"]
+
+
+def time_window(time, t_min=None, t_max=None):
+    """Boolean mask of the times in [t_min, t_max] (``None``: no bound on that side)."""
+    time = np.asarray(time, dtype=np.float64)
+    keep = np.ones(time.shape, dtype=bool)
+    if t_min is not None:
+        keep &= time >= t_min
+    if t_max is not None:
+        keep &= time <= t_max
+    return keep
+
+
+def fit_relaxation(ds, law="knight", t_min=None, t_max=None, *, errors="coerce",
+                   variable=None, min_points=None, bound_tol=1e-8, fit_kws=None,
+                   guess_kws=None):
+    """Fit a relaxation law to a run's ``density(time)``, one fit per seed.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run dataset (eager or dask-chunked) with a ``time`` dimension; every other
+        dimension of the fitted variable (``seed``, sweep dimensions) is kept.
+    law : str or Law
+        A registered relaxation law (``"knight"``: Eq. (1)).
+    t_min, t_max : float, optional
+        Fit window on the run's ``time`` (inclusive; default: every output time).
+    errors : {"coerce", "raise"}
+        Failed fits are data (``success = False``, NaN values, ``message``), or raise.
+    variable : str, optional
+        Variable to fit (default: the law's, ``"density"``).
+    min_points, bound_tol, fit_kws, guess_kws
+        See :func:`granlog.fit.core.fit_slice`.
+
+    Returns
+    -------
+    xarray.Dataset
+        The fit dataset of the data contract (see :func:`fit_knight`).
+    """
+    law = get_law(law, kind="relaxation")
+    variable = variable or law.variable
+    if variable not in ds:
+        raise ValueError(f"the dataset has no variable {variable!r} to fit")
+    y = ds[variable]
+    if "time" not in y.dims:
+        raise ValueError(f"variable {variable!r} has no 'time' dimension (dims {y.dims})")
+    keep = time_window(ds["time"].values, t_min, t_max)
+    mask = ds["time"].copy(data=keep)
+    model = law.make_model()
+    out = fit_along(y, model, dim="time", mask=mask, min_points=min_points,
+                    bound_tol=bound_tol, fit_kws=fit_kws, guess_kws=guess_kws, errors=errors)
+    out = out.rename({"x_first": "t_first", "x_last": "t_last"})
+    out["t_first"].attrs.update(long_name="first time fitted", units="1")
+    out["t_last"].attrs.update(long_name="last time fitted", units="1")
+    sel = ds["time"].values[keep]
+    window = {
+        "t_min": float(sel.min()) if sel.size else np.nan,
+        "t_max": float(sel.max()) if sel.size else np.nan,
+        "t_min_requested": "none" if t_min is None else float(t_min),
+        "t_max_requested": "none" if t_max is None else float(t_max),
+        "n_times": int(keep.sum()),
+        "variable": variable,
+    }
+    out.attrs = fit_attrs(law, ds, model, window)
+    return out
+
+
+def fit_knight(ds, t_min=None, t_max=None, *, errors="coerce", variable="density",
+               min_points=None, bound_tol=1e-8, fit_kws=None, guess_kws=None):
+    """Fit the Knight law, Eq. (1), to ``density(time)`` of a run, one fit per seed.
+
+    .. math:: \\rho(t) = \\rho_\\infty - \\frac{\\delta\\rho_\\infty}{1 + G \\ln(1 + t/\\tau)}
+
+    Unweighted least squares (lmfit ``leastsq``) from the data-driven start of
+    :meth:`KnightModel.guess`, mapped over ``seed`` (and any other dimension) with
+    Dask when ``ds`` is chunked; eager and chunked inputs give identical numbers.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run dataset. With ``origin = "gap"`` its ``time`` counts from each seed's
+        origin, as in the paper's Fig. 2.
+    t_min, t_max : float, optional
+        Fit window on ``time``, inclusive (default: all output times). Fitted G and
+        tau drift with the window (large late-time corrections): the window is
+        recorded in the attributes ``t_min``, ``t_max`` and per seed in
+        ``t_first``, ``t_last``.
+    errors : {"coerce", "raise"}
+        ``"coerce"`` (default): a failed fit (too few points, NaN or constant data,
+        no convergence, no error bars, a parameter on its bound) gives
+        ``success = False``, NaN values and the reason in ``message``, and the other
+        seeds go on; ``"raise"``: raise :class:`~granlog.fit.FitError`.
+    variable : str
+        Variable fitted (default ``"density"``).
+    min_points, bound_tol, fit_kws, guess_kws
+        See :func:`granlog.fit.core.fit_slice`.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``granlog_kind = "fit_knight"``, coordinates ``param`` = (rho_inf,
+        delta_rho_inf, G, tau) and ``param2``; ``value``, ``stderr``, ``init_value``
+        (seed, param); ``correl`` (seed, param, param2); ``chisqr``, ``redchi``,
+        ``aic``, ``bic``, ``ndata``, ``nfev``, ``success``, ``message``, ``report``,
+        ``t_first``, ``t_last`` (seed). Lazy when ``ds`` is dask-backed.
+    """
+    return fit_relaxation(ds, "knight", t_min, t_max, errors=errors, variable=variable,
+                          min_points=min_points, bound_tol=bound_tol, fit_kws=fit_kws,
+                          guess_kws=guess_kws)

@@ -1,0 +1,500 @@
+"""Competing laws for the density relaxation and the density profile (issue 9).
+
+The paper's claim is comparative: the lattice model relaxes as the Knight law Eq. (1)
+(:func:`granlog.fit.models.knight`), not as the laws of the earlier models, and its
+profile is the step Eq. (14) holding Eq. (13), not a Fermi-Dirac profile. This module
+holds the competitors, in the lmfit style of :mod:`granlog.fit.models`: plain functions
+with keyword parameters, each wrapped in a small :class:`lmfit.Model` subclass with
+parameter hints (bounds that keep the law defined and physical) and a ``guess()`` that
+starts from the data alone.
+
+Relaxation laws, ``rho(t)`` with ``t`` the time since the origin:
+
+- :func:`two_exponentials` (Barker and Mehta):
+  ``rho_inf - A1 exp(-t/tau1) - A2 exp(-t/tau2)``, ``tau1 <= tau2``;
+- :func:`power_law` (a power-law approach, after Hong et al.):
+  ``rho_inf - A (1 + t/tau)^(-p)``;
+- :func:`stretched_exponential` (Philippe and Bideau):
+  ``rho_inf - A exp(-(t/tau)^beta)``;
+- :func:`asymptotic` (the paper's Eq. (30)) with its two constants ``c`` and ``d``:
+  ``rho = 1 - (1/(gamma ln d)) / (1 + ln(1 + c t/d) / ln d) = 1 - 1/(gamma ln(d + c t))``.
+
+Profile laws, ``rho(z)`` over the whole column z = 1..L:
+
+- :func:`fermi_dirac` (Hayakawa and Hong): ``rho_0 / (1 + exp((z - mu)/T))``;
+- :func:`step_profile`: Eq. (14) holding Eq. (13) below the interface b,
+  ``rho_1 - s (ln z)^beta`` for ``z <= b`` and 0 above.
+
+Decisions, written down once:
+
+- Densities are bounded by 1 (the densest packing of the lattice): every ``rho_inf`` and
+  ``rho_0`` has ``max = 1``. A competitor that would need ``rho_inf > 1`` to follow the
+  data ends on that bound; the comparison records it (``at_bound``) instead of letting
+  the law leave the physical range.
+- In Eq. (30) ``gamma`` is the model's tapping parameter, not a free constant: the
+  asymptotic law is fitted with ``gamma`` fixed (``vary=False``) at the value of the
+  run (``ds.attrs["gamma"]``, or the ``gamma`` coordinate of a sweep), so it has the
+  paper's two constants ``(c, d)``. ``AsymptoticModel(free_gamma=True)`` frees it; Eq.
+  (30) with free gamma is then exactly Eq. (1) with ``rho_inf = 1`` (three constants).
+- The interface ``b`` of :func:`step_profile` is read from the data (the run's
+  ``interface``), held fixed in the fit, and counted as one estimated parameter in the
+  information criteria (:data:`EXTRA_PARAMETERS`).
+- ``guess()`` scans a coarse grid of the nonlinear parameters (times, exponents) and
+  solves the linear ones (``rho_inf`` and amplitudes) by least squares at each grid
+  point (variable projection), keeping only physical solutions (amplitudes >= 0,
+  densities <= 1). No hand-tuned starting values.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import lmfit
+import numpy as np
+from scipy.special import expit
+
+__all__ = [
+    "two_exponentials",
+    "power_law",
+    "stretched_exponential",
+    "asymptotic",
+    "asymptotic_to_knight",
+    "fermi_dirac",
+    "step_profile",
+    "TwoExponentialsModel",
+    "PowerLawModel",
+    "StretchedExponentialModel",
+    "AsymptoticModel",
+    "FermiDiracModel",
+    "StepProfileModel",
+    "EXTRA_PARAMETERS",
+]
+
+#: Parameters read from the data and held fixed in the fit that still count as estimated
+#: in AIC/BIC (law name -> number). The step profile's interface b is one.
+EXTRA_PARAMETERS = {"step": 1}
+
+_TINY = 1e-12
+
+
+# ---------------------------------------------------------------------------- functions
+def two_exponentials(t, rho_inf=0.95, A1=0.05, tau1=1e2, A2=0.05, tau2=1e4):
+    """Sum of two exponential approaches (Barker and Mehta).
+
+    ``rho(t) = rho_inf - A1 exp(-t/tau1) - A2 exp(-t/tau2)``.
+
+    Parameters
+    ----------
+    t : array_like
+        Time since the origin.
+    rho_inf : float
+        Final density.
+    A1, A2 : float
+        Amplitudes (>= 0) of the fast and slow modes.
+    tau1, tau2 : float
+        Relaxation times (> 0), ``tau1 <= tau2`` by convention.
+    """
+    t = np.asarray(t, dtype=float)
+    return rho_inf - A1 * np.exp(-t / tau1) - A2 * np.exp(-t / tau2)
+
+
+def power_law(t, rho_inf=0.95, A=0.1, tau=1e3, p=0.5):
+    """Power-law approach to the final density.
+
+    ``rho(t) = rho_inf - A (1 + t/tau)^(-p)``. Hong et al.'s diffusing voids give a
+    height reduction ``t^z`` with ``z = 1`` until saturation; this is the general
+    algebraic approach (the exponent ``p`` is free).
+    """
+    t = np.asarray(t, dtype=float)
+    return rho_inf - A * (1.0 + t / tau) ** (-p)
+
+
+def stretched_exponential(t, rho_inf=0.95, A=0.1, tau=1e3, beta=0.5):
+    """Stretched exponential (Kohlrausch) approach (Philippe and Bideau).
+
+    ``rho(t) = rho_inf - A exp(-(t/tau)^beta)``, ``0 < beta``.
+    """
+    t = np.asarray(t, dtype=float)
+    return rho_inf - A * np.exp(-((np.maximum(t, 0.0) / tau) ** beta))
+
+
+def asymptotic(t, c=5e-3, d=10.0, gamma=1.0):
+    """The paper's asymptotic law Eq. (30).
+
+    ``rho(t) = 1 - [1/(gamma ln d)] / [1 + ln(1 + c t/d) / ln d]``, which is the same
+    function as ``1 - 1/(gamma ln(d + c t))``. The paper's theory gives
+    ``c = D e^{1/gamma} / B`` and ``d = gamma (1 - rho_0)^2 e^{1/(gamma (1 - rho_0))}``
+    (Eq. (28)); here both are fitted constants.
+
+    Parameters
+    ----------
+    t : array_like
+        Time since the origin.
+    c : float
+        Rate constant (> 0).
+    d : float
+        Integration constant (> 1, so that ``ln d > 0``).
+    gamma : float
+        Tapping parameter of the mobility (fixed at the run's value by default).
+    """
+    t = np.asarray(t, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return 1.0 - 1.0 / (gamma * np.log(d + c * t))
+
+
+def asymptotic_to_knight(c, d, gamma):
+    """Eq. (30) in the parameters of Eq. (1).
+
+    Returns ``dict(rho_inf=1, delta_rho_inf=1/(gamma ln d), G=1/ln d, tau=d/c)``.
+    """
+    ln_d = np.log(d)
+    return {"rho_inf": 1.0 + 0.0 * ln_d, "delta_rho_inf": 1.0 / (gamma * ln_d),
+            "G": 1.0 / ln_d, "tau": d / c}
+
+
+def fermi_dirac(z, rho_0=0.9, mu=500.0, T=1.0):
+    """Generalised Fermi-Dirac profile (Hayakawa and Hong) over the whole column.
+
+    ``rho(z) = rho_0 / (1 + exp((z - mu)/T))``: a smooth boundary layer of width ``T``
+    around ``mu`` instead of a sharp interface.
+    """
+    z = np.asarray(z, dtype=float)
+    return rho_0 * expit(-(z - mu) / T)
+
+
+def step_profile(z, rho_1=0.95, s=5e-4, beta=2.0, b=500.0):
+    """Eq. (14) holding Eq. (13): ``rho_1 - s (ln z)^beta`` for ``z <= b``, 0 above.
+
+    ``b`` is the interface (the top-most occupied site); it is read from the data.
+    """
+    z = np.asarray(z, dtype=float)
+    inside = rho_1 - s * np.log(np.maximum(z, 1.0)) ** beta
+    return np.where(z <= b, inside, 0.0)
+
+
+# ------------------------------------------------------------------------ guess helpers
+def _finite(x, y):
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    return x[ok], y[ok]
+
+
+def _time_grid(t, n=36):
+    """Log-spaced candidate times spanning the data (a decade beyond each end)."""
+    pos = t[t > 0]
+    if pos.size == 0:
+        return np.array([1.0])
+    return np.logspace(np.log10(pos.min()) - 1.0, np.log10(pos.max()) + 1.0, n)
+
+
+def _varpro(y, grid, basis, ok=None):
+    """Best grid point of a variable-projection scan.
+
+    For each tuple ``q`` of nonlinear parameters in ``grid``, ``basis(q)`` returns the
+    design matrix (n, m) of the linear ones; the linear coefficients come from least
+    squares. ``ok(coef)`` rejects unphysical solutions. Returns ``(q, coef)`` of the
+    smallest residual, or ``(None, None)``.
+    """
+    best, best_q, best_c = np.inf, None, None
+    for q in grid:
+        M = basis(*q)
+        if not np.all(np.isfinite(M)):
+            continue
+        coef, *_ = np.linalg.lstsq(M, y, rcond=None)
+        if ok is not None and not ok(coef):
+            continue
+        r = float(np.sum((M @ coef - y) ** 2))
+        if r < best:
+            best, best_q, best_c = r, q, coef
+    return best_q, best_c
+
+
+def _rho_inf_start(y, coef0=None):
+    """A starting final density: the least-squares one if physical, else just above max y."""
+    top = float(np.max(y))
+    if coef0 is not None and np.isfinite(coef0) and top <= coef0 <= 1.0:
+        return float(coef0)
+    return min(1.0 - 1e-6, top + 0.1 * (1.0 - top))
+
+
+def _physical(coef):
+    return coef[0] <= 1.0 and np.all(coef[1:] >= 0.0)
+
+
+def _fallback_amplitude(y):
+    return max(float(np.max(y) - np.min(y)), 1e-6)
+
+
+class _Law(lmfit.Model):
+    """An lmfit Model with granlog's defaults: independent variable ``t`` or ``z``."""
+
+    _var = "t"
+
+    def __init__(self, func, independent_vars=None, prefix="", nan_policy="omit", **kwargs):
+        kwargs.update({"prefix": prefix, "nan_policy": nan_policy,
+                       "independent_vars": independent_vars or [self._var]})
+        super().__init__(func, **kwargs)
+        self._set_hints()
+
+    def _set_hints(self):  # pragma: no cover - overridden
+        pass
+
+    def _x(self, x, kwargs):
+        if x is None:
+            x = kwargs.pop(self._var, None)
+        if x is None:
+            raise TypeError(f"guess() needs the independent variable {self._var!r}")
+        return x
+
+    def _params(self, kwargs, **values):
+        pars = self.make_params()
+        for name, v in values.items():
+            p = pars[self.prefix + name]
+            lo, hi = p.min, p.max
+            v = float(v)
+            if np.isfinite(lo):
+                v = max(v, lo + _TINY * max(1.0, abs(lo)))
+            if np.isfinite(hi):
+                v = min(v, hi - _TINY * max(1.0, abs(hi)))
+            p.set(value=v)
+        return lmfit.models.update_param_vals(pars, self.prefix, **kwargs)
+
+
+# ------------------------------------------------------------------------ relaxation
+class TwoExponentialsModel(_Law):
+    """lmfit Model of :func:`two_exponentials`; ``guess`` keeps ``tau1 < tau2``."""
+
+    def __init__(self, **kwargs):
+        super().__init__(two_exponentials, **kwargs)
+
+    def _set_hints(self):
+        self.set_param_hint("rho_inf", min=0.0, max=1.0)
+        for k in ("A1", "A2"):
+            self.set_param_hint(k, min=0.0)
+        for k in ("tau1", "tau2"):
+            self.set_param_hint(k, min=_TINY)
+
+    def guess(self, data, t=None, **kwargs):
+        """Scan ``tau1 < tau2`` on a log grid; ``rho_inf``, ``A1``, ``A2`` by least squares."""
+        t, y = _finite(self._x(t, kwargs), data)
+        taus = _time_grid(t, 30)
+        grid = [(a, b) for a, b in itertools.combinations(taus, 2)]
+        q, coef = _varpro(
+            y, grid,
+            lambda a, b: np.column_stack([np.ones_like(t), -np.exp(-t / a), -np.exp(-t / b)]),
+            ok=_physical,
+        )
+        if q is None:
+            amp = _fallback_amplitude(y)
+            return self._params(kwargs, rho_inf=_rho_inf_start(y), A1=amp / 2, A2=amp / 2,
+                                tau1=taus[len(taus) // 3], tau2=taus[2 * len(taus) // 3])
+        return self._params(kwargs, rho_inf=coef[0], A1=max(coef[1], 1e-9),
+                            A2=max(coef[2], 1e-9), tau1=q[0], tau2=q[1])
+
+
+class PowerLawModel(_Law):
+    """lmfit Model of :func:`power_law`."""
+
+    def __init__(self, **kwargs):
+        super().__init__(power_law, **kwargs)
+
+    def _set_hints(self):
+        self.set_param_hint("rho_inf", min=0.0, max=1.0)
+        self.set_param_hint("A", min=0.0)
+        self.set_param_hint("tau", min=_TINY)
+        self.set_param_hint("p", min=1e-4, max=50.0)
+
+    def guess(self, data, t=None, **kwargs):
+        """Scan ``(tau, p)`` on a grid; ``rho_inf`` and ``A`` by least squares."""
+        t, y = _finite(self._x(t, kwargs), data)
+        grid = list(itertools.product(_time_grid(t, 30), np.logspace(-2, 1, 25)))
+        q, coef = _varpro(
+            y, grid, lambda tau, p: np.column_stack([np.ones_like(t), -(1 + t / tau) ** -p]),
+            ok=_physical,
+        )
+        if q is None:
+            return self._params(kwargs, rho_inf=_rho_inf_start(y), A=_fallback_amplitude(y),
+                                tau=np.median(t[t > 0]) if np.any(t > 0) else 1.0, p=0.5)
+        return self._params(kwargs, rho_inf=coef[0], A=max(coef[1], 1e-9), tau=q[0], p=q[1])
+
+
+class StretchedExponentialModel(_Law):
+    """lmfit Model of :func:`stretched_exponential`."""
+
+    def __init__(self, **kwargs):
+        super().__init__(stretched_exponential, **kwargs)
+
+    def _set_hints(self):
+        self.set_param_hint("rho_inf", min=0.0, max=1.0)
+        self.set_param_hint("A", min=0.0)
+        self.set_param_hint("tau", min=_TINY)
+        self.set_param_hint("beta", min=1e-3, max=3.0)
+
+    def guess(self, data, t=None, **kwargs):
+        """Scan ``(tau, beta)`` on a grid; ``rho_inf`` and ``A`` by least squares."""
+        t, y = _finite(self._x(t, kwargs), data)
+        tp = np.maximum(t, 0.0)
+        grid = list(itertools.product(_time_grid(t, 30), np.logspace(-2, np.log10(2.0), 25)))
+        q, coef = _varpro(
+            y, grid,
+            lambda tau, beta: np.column_stack([np.ones_like(t), -np.exp(-((tp / tau) ** beta))]),
+            ok=_physical,
+        )
+        if q is None:
+            return self._params(kwargs, rho_inf=_rho_inf_start(y), A=_fallback_amplitude(y),
+                                tau=np.median(t[t > 0]) if np.any(t > 0) else 1.0, beta=0.5)
+        return self._params(kwargs, rho_inf=coef[0], A=max(coef[1], 1e-9), tau=q[0],
+                            beta=q[1])
+
+
+class AsymptoticModel(_Law):
+    """lmfit Model of Eq. (30), :func:`asymptotic`, with ``gamma`` fixed by default.
+
+    Parameters
+    ----------
+    gamma : float
+        The run's tapping parameter (starting value when ``free_gamma``).
+    free_gamma : bool
+        Fit ``gamma`` too (Eq. (30) becomes Eq. (1) with ``rho_inf = 1``).
+    """
+
+    def __init__(self, gamma=1.0, free_gamma=False, **kwargs):
+        self.gamma = float(gamma)
+        self.free_gamma = bool(free_gamma)
+        super().__init__(asymptotic, **kwargs)
+
+    def _set_hints(self):
+        self.set_param_hint("c", min=_TINY)
+        self.set_param_hint("d", min=1.0 + 1e-9)
+        self.set_param_hint("gamma", value=self.gamma, min=_TINY, vary=self.free_gamma)
+
+    def guess(self, data, t=None, gamma=None, **kwargs):
+        """From ``u = 1/(gamma (1 - rho)) = ln(d + c t)``.
+
+        ``exp(u)`` is linear in ``t`` under Eq. (30): a least-squares line through
+        ``(t, exp(u))`` (on a log grid of ``tau = d/c`` when the line is unphysical)
+        gives ``c`` and ``d``.
+        """
+        t, y = _finite(self._x(t, kwargs), data)
+        g = self.gamma if gamma is None else float(gamma)
+        with np.errstate(all="ignore"):
+            u = 1.0 / (g * np.clip(1.0 - y, 1e-300, None))
+        grid = [(tau,) for tau in _time_grid(t, 60)]
+        # given tau, ln d = mean(u - ln(1 + t/tau)); pick the tau of smallest residual in rho
+        best, c, d = np.inf, None, None
+        for (tau,) in grid:
+            ln_d = float(np.mean(u - np.log1p(t / tau)))
+            if not np.isfinite(ln_d) or ln_d <= 0:
+                continue
+            dd = np.exp(min(ln_d, 700.0))
+            r = float(np.sum((asymptotic(t, dd / tau, dd, g) - y) ** 2))
+            if r < best:
+                best, c, d = r, dd / tau, dd
+        if c is None:
+            c, d = 1e-3, np.e
+        vals = {"c": c, "d": d}
+        if gamma is not None:
+            vals["gamma"] = g
+        return self._params(kwargs, **vals)
+
+
+# --------------------------------------------------------------------------- profiles
+class FermiDiracModel(_Law):
+    """lmfit Model of :func:`fermi_dirac` (independent variable ``z``)."""
+
+    _var = "z"
+
+    def __init__(self, **kwargs):
+        super().__init__(fermi_dirac, **kwargs)
+
+    def _set_hints(self):
+        self.set_param_hint("rho_0", min=0.0, max=1.0)
+        self.set_param_hint("mu", min=0.0)
+        self.set_param_hint("T", min=1e-3)
+
+    def guess(self, data, z=None, **kwargs):
+        """``rho_0`` the bulk density, ``mu`` where the profile falls to rho_0/2, ``T = 1``."""
+        z, y = _finite(self._x(z, kwargs), data)
+        top = float(np.max(y)) if y.size else 1.0
+        order = np.argsort(z)
+        zs, ys = z[order], y[order]
+        above = np.nonzero(ys > 0.5 * top)[0]
+        mu = float(zs[above[-1]] + 0.5) if above.size else float(np.median(zs))
+        bulk = ys[ys > 0.5 * top]
+        rho_0 = float(np.median(bulk)) if bulk.size else top
+        return self._params(kwargs, rho_0=rho_0, mu=mu, T=1.0)
+
+
+class StepProfileModel(_Law):
+    """lmfit Model of :func:`step_profile`; the interface ``b`` is fixed (from the data)."""
+
+    _var = "z"
+
+    def __init__(self, **kwargs):
+        super().__init__(step_profile, **kwargs)
+
+    def _set_hints(self):
+        self.set_param_hint("rho_1", min=0.0, max=1.0)
+        self.set_param_hint("s", min=0.0)
+        self.set_param_hint("beta", min=1e-3, max=10.0)
+        self.set_param_hint("b", vary=False)
+
+    def guess(self, data, z=None, b=None, **kwargs):
+        """``b``: the top-most site above 1e-6 (unless given); then a scan of ``beta``
+        with ``rho_1`` and ``s`` by least squares on the sites below ``b``."""
+        z, y = _finite(self._x(z, kwargs), data)
+        if b is None:
+            occ = z[y > 1e-6]
+            b = float(occ.max()) if occ.size else float(z.max())
+        inside = z <= b
+        zi, yi = z[inside], y[inside]
+        lz = np.log(np.maximum(zi, 1.0))
+        q, coef = _varpro(
+            yi, [(beta,) for beta in np.linspace(0.2, 4.0, 39)],
+            lambda beta: np.column_stack([np.ones_like(zi), -(lz**beta)]),
+            ok=lambda cf: cf[0] <= 1.0 and cf[1] >= 0.0,
+        )
+        if q is None:
+            return self._params(kwargs, rho_1=float(np.max(yi)) if yi.size else 0.5, s=1e-6,
+                                beta=1.0, b=b)
+        return self._params(kwargs, rho_1=coef[0], s=max(coef[1], 1e-12), beta=q[0], b=b)
+
+
+# ------------------------------------------------------------------------ registry
+def _register():
+    """Add the competing laws to :data:`granlog.fit.registry.LAWS` (idempotent)."""
+    from .registry import LAWS, Law, register_law
+
+    entries = [
+        Law(name="two_exp", kind="relaxation", model=TwoExponentialsModel,
+            equation="Barker and Mehta (two modes)",
+            expression="rho(t) = rho_inf - A1 exp(-t/tau1) - A2 exp(-t/tau2)",
+            archive_kind="fit_two_exp"),
+        Law(name="power", kind="relaxation", model=PowerLawModel,
+            equation="power-law approach (after Hong et al.)",
+            expression="rho(t) = rho_inf - A (1 + t/tau)^(-p)", archive_kind="fit_power"),
+        Law(name="stretched", kind="relaxation", model=StretchedExponentialModel,
+            equation="stretched exponential (Philippe and Bideau)",
+            expression="rho(t) = rho_inf - A exp(-(t/tau)^beta)",
+            archive_kind="fit_stretched"),
+        Law(name="asymptotic", kind="relaxation", model=AsymptoticModel,
+            equation="Eq. (30)",
+            expression="rho(t) = 1 - (1/(gamma ln d)) / (1 + ln(1 + c t/d) / ln d), gamma "
+                       "fixed at the run's value",
+            archive_kind="fit_asymptotic"),
+        Law(name="fermi_dirac", kind="profile", model=FermiDiracModel,
+            equation="generalised Fermi-Dirac (Hayakawa and Hong)",
+            expression="rho(z) = rho_0 / (1 + exp((z - mu)/T)), whole column",
+            variable="rho", sites="column", archive_kind="fit_fermi_dirac"),
+        Law(name="step", kind="profile", model=StepProfileModel,
+            equation="Eq. (14) holding Eq. (13)",
+            expression="rho(z) = rho_1 - s (ln z)^beta for z <= b, 0 above; b the interface",
+            variable="rho", sites="column", archive_kind="fit_step"),
+    ]
+    for law in entries:
+        if law.name not in LAWS:
+            register_law(law)
+
+
+_register()
