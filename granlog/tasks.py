@@ -1,0 +1,312 @@
+"""Run the tasks of a sweep on Dask: one task per (member, chunk of seeds).
+
+:func:`run_task` is what a worker executes: it runs one plain scene with
+:func:`granlog.run`, catches the failures of the model, and either returns the Dataset
+(in-memory sweeps) or writes it to the task store and returns a small
+:class:`TaskRecord` (archived sweeps: the data never travels back to the client).
+
+:func:`execute` submits the tasks to a ``dask.distributed`` client and yields the
+records as tasks finish (``distributed.as_completed``), or, without distributed, runs
+them on one of Dask's local schedulers ("threads", "synchronous", "processes").
+:func:`dask_client` makes the default cluster: a ``LocalCluster`` with one worker
+process (one thread) per core.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+import traceback
+import uuid
+from contextlib import contextmanager, nullcontext
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ._validate import SceneError
+from .solvers import SolverFailure, UnstableRunError
+
+__all__ = ["Task", "TaskRecord", "run_task", "execute", "dask_client", "LOCAL_SCHEDULERS",
+           "MODEL_FAILURES"]
+
+log = logging.getLogger("granlog.sweep")
+
+#: Dask's local schedulers, usable without dask.distributed.
+LOCAL_SCHEDULERS = ("threads", "synchronous", "sync", "processes")
+#: Failures of the model itself: recorded (and stored) as the task's result.
+MODEL_FAILURES = (UnstableRunError, SolverFailure, SceneError)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: member ``member`` (flat index) and seed chunk ``chunk``."""
+
+    name: str
+    member: int
+    chunk: int
+    scene: object  # a plain Scene (no sweep) holding this chunk's seeds
+
+
+@dataclass
+class TaskRecord:
+    """What a task reports back: status, reason, compute time, whether it is stored."""
+
+    name: str
+    member: int
+    chunk: int
+    status: str  # "ok" | "failed"
+    reason: str = ""
+    seconds: float = 0.0
+    stored: bool = False
+    attrs: dict = field(default_factory=dict)
+
+    @property
+    def ok(self):
+        return self.status == "ok"
+
+
+@contextmanager
+def _numba_threads(n):
+    if n is None:
+        yield
+        return
+    import numba
+
+    old = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old)
+
+
+def run_task(task, store=None, numba_threads=1):
+    """Run one task (executed on a worker).
+
+    Parameters
+    ----------
+    task : Task
+    store : str, optional
+        Task store folder: write the result there as ``<task.name>.nc`` and return only
+        the record. Without it, return ``(record, dataset)``.
+    numba_threads : int or None
+        Threads of the compiled kernel inside the task (1: parallelism comes from the
+        tasks; None leaves Numba's setting alone).
+
+    Returns
+    -------
+    TaskRecord, or (TaskRecord, xarray.Dataset or None)
+    """
+    import xarray as xr
+
+    from .archive import to_netcdf
+    from .run import run
+    from .taskstore import NETCDF_LOCK, REASON_ATTR, SECONDS_ATTR, STATUS_ATTR
+
+    t0 = time.perf_counter()
+    ds = None
+    stored_ok = True
+    try:
+        with _numba_threads(numba_threads):
+            ds = run(task.scene, progress=False)
+        status, reason = "ok", ""
+    except MODEL_FAILURES as exc:
+        status, reason = "failed", f"{type(exc).__name__}: {exc}"
+    except Exception as exc:  # a bug or a resource problem: reported, never stored
+        status, reason = "failed", f"error in task {task.name} ({type(exc).__name__}: {exc})"
+        stored_ok = False
+        log.error("task %s failed:\n%s", task.name, traceback.format_exc())
+    seconds = time.perf_counter() - t0
+    attrs = {} if ds is None else {k: v for k, v in ds.attrs.items() if k.startswith("solver_")}
+    rec = TaskRecord(task.name, task.member, task.chunk, status, reason, seconds, attrs=attrs)
+    if store is None:
+        return rec, ds
+    if stored_ok:
+        part = ds if ds is not None else xr.Dataset()
+        part.attrs.update({STATUS_ATTR: status, REASON_ATTR: reason, SECONDS_ATTR: seconds})
+        with NETCDF_LOCK:
+            to_netcdf(part, Path(store) / f"{task.name}.nc", complevel=1)
+        rec.stored = True
+    return rec
+
+
+# ---------------------------------------------------------------------- clients
+def _distributed_available():
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def default_workers():
+    """Cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover (not Linux)
+        return os.cpu_count() or 1
+
+
+@contextmanager
+def dask_client(client=None, scheduler=None, n_workers=None):
+    """Yield a ``distributed.Client`` or the name of a Dask local scheduler.
+
+    - ``client`` given: used as is (not closed).
+    - ``scheduler`` one of :data:`LOCAL_SCHEDULERS`: that local scheduler (no cluster).
+    - ``scheduler`` an address ("tcp://host:8786", or a scheduler file path ending in
+      ``.json``): connect to that existing cluster (the cluster is not closed).
+    - otherwise (``None`` or ``"local"``): the client already active in this process if
+      there is one, else a new ``LocalCluster`` of ``n_workers`` processes (default: one
+      per core) with one thread each, closed at the end; "threads" when
+      dask.distributed is not installed.
+    """
+    if client is not None:
+        yield client
+        return
+    if scheduler in LOCAL_SCHEDULERS:
+        yield "synchronous" if scheduler == "sync" else scheduler
+        return
+    if not _distributed_available():
+        if scheduler not in (None, "local"):
+            raise SceneError(f"scheduler = {scheduler!r}: dask.distributed is not installed "
+                             "(pip install 'granlog[distributed]')")
+        yield "threads"
+        return
+    from distributed import Client, LocalCluster
+
+    if scheduler not in (None, "local"):
+        kw = ({"scheduler_file": scheduler} if str(scheduler).endswith(".json")
+              else {"address": scheduler})
+        try:
+            c = Client(**kw, timeout="30s")
+        except OSError as exc:
+            raise SceneError(f"scheduler {scheduler!r}: cannot connect ({exc})") from None
+        try:
+            yield c
+        finally:
+            c.close()
+        return
+    try:
+        from distributed import default_client
+
+        yield default_client()
+        return
+    except ValueError:
+        pass
+    n = n_workers or default_workers()
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.WARNING)
+    c = Client(cluster, set_as_default=False)
+    try:
+        yield c
+    finally:
+        c.close()
+        cluster.close()
+
+
+# ---------------------------------------------------------------------- execution
+def _bar(total, initial, enabled):
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=initial, desc="granlog sweep", unit="task",
+                dynamic_ncols=True)
+
+
+def execute(tasks, runner, *, store=None, progress=None, n_done=0, n_workers=None):
+    """Run ``tasks`` and yield ``(record, dataset or None)`` as each finishes.
+
+    Parameters
+    ----------
+    tasks : list of Task
+    runner : distributed.Client or str
+        A client, or a local scheduler name ("threads", "synchronous", "processes").
+    store : str or Path, optional
+        Task store folder; tasks write their results there and return records only.
+    progress : bool or None
+        Progress bar over tasks (None: when stderr is a terminal).
+    n_done : int
+        Tasks already finished before (the bar starts there).
+    n_workers : int, optional
+        Threads/processes of a local scheduler.
+    """
+    store = None if store is None else str(store)
+    bar = _bar(n_done + len(tasks), n_done, progress)
+    failed = 0
+    try:
+        stream = (_execute_distributed(tasks, runner, store) if not isinstance(runner, str)
+                  else _execute_local(tasks, runner, store, bar, n_workers))
+        for rec, ds in stream:
+            failed += not rec.ok
+            if bar is not None:
+                if isinstance(runner, str):
+                    pass  # the local callback moved the bar already
+                else:
+                    bar.update(1)
+                if failed:
+                    bar.set_postfix(failed=failed, refresh=False)
+            yield rec, ds
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _unpack(result):
+    return result if isinstance(result, tuple) else (result, None)
+
+
+def _execute_distributed(tasks, client, store):
+    from distributed import as_completed
+
+    if not tasks:
+        return
+    token = uuid.uuid4().hex[:8]
+    by_key = {}
+    futures = []
+    for t in tasks:
+        key = f"granlog-sweep-{token}-{t.name}"
+        fut = client.submit(run_task, t, store, 1, key=key, pure=False)
+        by_key[fut.key] = t
+        futures.append(fut)
+    seq = as_completed(futures, loop=client.loop)
+    del futures  # only as_completed holds the futures: results are released once read
+    for fut in seq:
+        task = by_key.pop(fut.key)
+        try:
+            result = fut.result()
+        except Exception as exc:  # worker died, cancelled, unpicklable result...
+            rec = TaskRecord(task.name, task.member, task.chunk, "failed",
+                             f"error running task {task.name} ({type(exc).__name__}: {exc})")
+            result = rec
+        fut.release()
+        yield _unpack(result)
+
+
+def _execute_local(tasks, scheduler, store, bar, n_workers):
+    import dask
+    from dask.callbacks import Callback
+
+    if not tasks:
+        return
+    threads = None if scheduler == "synchronous" else 1
+    keys = {}
+    lazy = []
+    for t in tasks:
+        key = f"granlog-sweep-{t.name}"
+        keys[key] = t
+        lazy.append(dask.delayed(run_task, pure=False)(t, store, threads, dask_key_name=key))
+
+    def posttask(key, result, dsk, state, worker_id):
+        if bar is not None and key in keys:
+            bar.update(1)
+
+    kw = {} if scheduler == "synchronous" or n_workers is None else {"num_workers": n_workers}
+    ctx = Callback(posttask=posttask) if bar is not None else nullcontext()
+    with ctx:
+        results = dask.compute(*lazy, scheduler=scheduler, **kw)
+    for r in results:
+        yield _unpack(r)

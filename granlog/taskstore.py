@@ -1,0 +1,130 @@
+"""The task store of a sweep: one small NetCDF file per finished task, next to the archive.
+
+A sweep written to ``OUT.nc`` keeps its finished tasks in the folder ``OUT.nc.parts/``:
+
+- ``manifest.json``: the sweep scene (TOML), the seed chunking and the task names,
+  written once when the store is created (atomically);
+- ``<task>.nc``: one file per finished task (a member and a chunk of its seeds), written
+  by the task itself with :func:`granlog.to_netcdf` (temporary file + rename), so a
+  file under its final name is always complete, and each file has exactly one writer;
+- ``lock``: an advisory ``flock`` held by the process driving the sweep, so that two
+  drivers never fill one store; the kernel drops it when the driver dies (even SIGKILL).
+
+A task that failed for a reason of the model (stability bound, blow-up, solver failure)
+is stored too, as a file without variables whose attributes say why: it would fail
+again. A task that failed for any other reason (a bug, a dead worker) is not stored, so
+that ``--resume`` runs it again.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import shutil
+import tempfile
+import threading
+from contextlib import contextmanager
+from pathlib import Path
+
+import xarray as xr
+
+from ._validate import SceneError
+
+__all__ = ["TaskStore", "store_path", "STATUS_ATTR", "REASON_ATTR", "SECONDS_ATTR", "NETCDF_LOCK"]
+
+#: Serialises granlog's NetCDF reads and writes within a process: netCDF4 >= 1.6.1 is not
+#: thread-safe, even on different files (pydata/xarray#7079, #9125), and tasks run in
+#: threads under the threaded scheduler or a LocalCluster with processes=False.
+NETCDF_LOCK = threading.RLock()
+
+STATUS_ATTR = "granlog_task_status"
+REASON_ATTR = "granlog_task_reason"
+SECONDS_ATTR = "granlog_task_seconds"
+MANIFEST = "manifest.json"
+LOCK = "lock"
+
+
+def store_path(output):
+    """The task store folder of archive ``output``: ``OUT.nc`` -> ``OUT.nc.parts``."""
+    output = Path(output)
+    return output.with_name(output.name + ".parts")
+
+
+class TaskStore:
+    """Per-task files of one sweep (see the module docstring for the layout)."""
+
+    def __init__(self, path):
+        self.path = Path(path).resolve()
+
+    # ------------------------------------------------------------------ state
+    def exists(self):
+        """True when the store holds a manifest (a sweep was started here)."""
+        return (self.path / MANIFEST).exists()
+
+    def part(self, name):
+        return self.path / f"{name}.nc"
+
+    def manifest(self):
+        try:
+            return json.loads((self.path / MANIFEST).read_text())
+        except (OSError, ValueError) as exc:
+            raise SceneError(f"task store {self.path}: unreadable manifest ({exc})") from None
+
+    def write_manifest(self, data):
+        _atomic_write_text(self.path / MANIFEST, json.dumps(data, indent=1))
+
+    def finished(self, names):
+        """Names (of ``names``) whose part file exists under its final name."""
+        return {n for n in names if self.part(n).exists()}
+
+    def clean_temporaries(self):
+        """Remove temporary files left by a writer that was killed mid-write."""
+        for p in self.path.glob(".*.tmp"):
+            p.unlink(missing_ok=True)
+
+    # ------------------------------------------------------------------ lock
+    @contextmanager
+    def locked(self):
+        """Create the folder if needed and hold its lock; SceneError if another run holds it."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise SceneError(
+                    f"task store {self.path} is in use by another granlog run (its lock is "
+                    "held); wait for it to finish"
+                ) from None
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}@{os.uname().nodename}\n".encode())
+            yield self
+        finally:
+            os.close(fd)
+
+    def remove(self):
+        """Delete the store (after its tasks were combined into the archive)."""
+        shutil.rmtree(self.path, ignore_errors=True)
+
+
+def read_part_attrs(path):
+    """The attributes of a part file, or None when it cannot be read."""
+    try:
+        with NETCDF_LOCK, xr.open_dataset(path, engine="netcdf4") as ds:
+            return dict(ds.attrs)
+    except (OSError, ValueError, RuntimeError, KeyError):
+        return None
+
+
+def _atomic_write_text(path, text):
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
