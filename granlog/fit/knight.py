@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .attrs import fit_attrs
 from .core import fit_along
 from .registry import get_law
-from .attrs import fit_attrs
 
 __all__ = ["fit_knight", "fit_relaxation", "time_window"]
 

@@ -1,0 +1,131 @@
+"""Text and Markdown tables of fit datasets (value +/- standard error per parameter)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["format_value", "fit_rows", "fit_table", "summary_table", "text_report"]
+
+
+def format_value(value, error=None, *, digits=2):
+    """``value +/- error`` rounded at the error's ``digits`` significant digits.
+
+    Without a (finite, positive) error the value is given to 6 significant digits;
+    NaN gives ``"nan"``.
+    """
+    if value is None or not np.isfinite(value):
+        return "nan"
+    if error is None or not np.isfinite(error) or error <= 0:
+        return f"{value:.6g}"
+    exp = math.floor(math.log10(error)) - (digits - 1)
+    if abs(value) >= 1e5 or (value != 0 and abs(value) < 1e-3):
+        # scientific notation with a shared exponent
+        e10 = math.floor(math.log10(abs(value)))
+        dec = max(e10 - exp, 0)
+        return f"({value / 10**e10:.{dec}f} ± {error / 10**e10:.{dec}f})e{e10:+d}"
+    dec = max(-exp, 0)
+    return f"{value:.{dec}f} ± {error:.{dec}f}"
+
+
+def _labels(ds, var="success"):
+    dims = ds[var].dims
+    shape = ds[var].shape
+    for pos in np.ndindex(*shape):
+        label = {d: (ds[d].values[i].item() if d in ds.coords else i)
+                 for d, i in zip(dims, pos, strict=True)}
+        yield pos, label
+
+
+def fit_rows(fits):
+    """One dict per fit slice: its coordinates, ``value +/- stderr`` per parameter, redchi,
+    success and (for failures) the message."""
+    params = [str(p) for p in fits["param"].values]
+    val = fits["value"].transpose(..., "param").values
+    err = fits["stderr"].transpose(..., "param").values
+    rows = []
+    for pos, label in _labels(fits):
+        row = {k: (f"{v:g}" if isinstance(v, float) else str(v)) for k, v in label.items()}
+        for k, p in enumerate(params):
+            row[p] = format_value(val[pos + (k,)], err[pos + (k,)])
+        row["redchi"] = f"{float(fits['redchi'].values[pos]):.3g}"
+        ok = bool(fits["success"].values[pos])
+        row["success"] = "yes" if ok else "no"
+        if not ok:
+            row["message"] = str(fits["message"].values[pos])
+        rows.append(row)
+    return rows
+
+
+def _table(rows, fmt):
+    cols = []
+    for r in rows:
+        cols += [c for c in r if c not in cols]
+    cells = [[r.get(c, "") for c in cols] for r in rows]
+    if fmt == "markdown":
+        lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+        lines += ["| " + " | ".join(c.replace("|", "/") for c in row) + " |" for row in cells]
+        return "\n".join(lines)
+    width = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(cols, width, strict=True))]
+    lines.append("  ".join("-" * w for w in width))
+    lines += ["  ".join(v.ljust(w) for v, w in zip(row, width, strict=True)) for row in cells]
+    return "\n".join(lines)
+
+
+def fit_table(fits, *, fmt="text"):
+    """A table (``fmt = "text"`` or ``"markdown"``) of every fit of ``fits``."""
+    return _table(fit_rows(fits), fmt)
+
+
+def summary_table(summary, *, fmt="text"):
+    """Table of an :func:`~granlog.fit.ensemble_summary`: mean +/- sem, std, and the fit
+    of the averaged data, one row per parameter (per index of any kept dimension)."""
+    rows = []
+    keep = [d for d in summary["mean_value"].dims if d != "param"]
+    sub = summary["mean_value"].transpose(*keep, "param")
+    for pos in np.ndindex(*sub.shape[:-1]):
+        label = {d: summary[d].values[i].item() for d, i in zip(keep, pos, strict=True)}
+        for k, p in enumerate(summary["param"].values):
+            idx = dict(zip(keep, pos, strict=True), param=k)
+            row = {d: f"{v:g}" if isinstance(v, float) else str(v) for d, v in label.items()}
+            row["param"] = str(p)
+            m = float(summary["mean_value"].isel(idx))
+            s = float(summary["sem_value"].isel(idx))
+            row["mean ± sem"] = format_value(m, s)
+            row["std"] = f"{float(summary['std_value'].isel(idx)):.3g}"
+            row["n"] = f"{int(summary['n_success'].isel({d: i for d, i in idx.items() if d != 'param'}))}/{int(summary['n_fits'])}"
+            if "mean_curve_value" in summary:
+                row["fit of mean ± stderr"] = format_value(
+                    float(summary["mean_curve_value"].isel(idx)),
+                    float(summary["mean_curve_stderr"].isel(idx)))
+            rows.append(row)
+    return _table(rows, fmt)
+
+
+def text_report(fits, summary=None, *, reports=True):
+    """Plain-text report of a fit dataset: what was fitted, the table, the ensemble
+    summary, and lmfit's report of every fit."""
+    a = fits.attrs
+    lines = [f"granlog fit: {a.get('law')} law, {a.get('equation')}: {a.get('expression')}"]
+    lines.append(f"run: {a.get('source_path', 'none')}")
+    if "source_history" in a:
+        lines.append(f"run history: {a['source_history']}")
+    for key in ("t_min", "t_max", "t_min_requested", "t_max_requested", "n_times",
+                "site_rule", "times", "fit_times_rule"):
+        if key in a:
+            v = a[key]
+            v = ", ".join(f"{x:g}" for x in np.atleast_1d(v)) if key == "times" else v
+            lines.append(f"{key}: {v}")
+    lines.append(f"method: {a.get('method')}")
+    n_ok = int(fits["success"].sum())
+    lines += ["", f"fits: {n_ok} of {fits['success'].size} succeeded", "", fit_table(fits)]
+    if summary is not None:
+        lines += ["", "ensemble summary:", "", summary_table(summary)]
+    if reports:
+        lines += ["", "lmfit reports", "============="]
+        for pos, label in _labels(fits):
+            lines += ["", f"--- {label}: {fits['message'].values[pos]}",
+                      str(fits["report"].values[pos])]
+    return "\n".join(lines) + "\n"
