@@ -17,7 +17,10 @@ Relaxation laws, ``rho(t)`` with ``t`` the time since the origin:
 - :func:`stretched_exponential` (Philippe and Bideau):
   ``rho_inf - A exp(-(t/tau)^beta)``;
 - :func:`asymptotic` (the paper's Eq. (30)) with its two constants ``c`` and ``d``:
-  ``rho = 1 - (1/(gamma ln d)) / (1 + ln(1 + c t/d) / ln d) = 1 - 1/(gamma ln(d + c t))``.
+  ``rho = 1 - (1/(gamma ln d)) / (1 + ln(1 + c t/d) / ln d) = 1 - 1/(gamma ln(d + c t))``;
+- :func:`asymptotic_implicit` (the paper's Eq. (28), before it drops ``ln gamma +
+  2 ln(1 - rho)``): ``gamma (1 - rho)^2 exp(1/(gamma (1 - rho))) = c t + d``, solved
+  for rho with the Lambert W function; same two constants.
 
 Profile laws, ``rho(z)`` over the whole column z = 1..L:
 
@@ -59,15 +62,19 @@ __all__ = [
     "stretched_exponential",
     "asymptotic",
     "asymptotic_to_knight",
+    "asymptotic_implicit",
     "fermi_dirac",
     "step_profile",
     "TwoExponentialsModel",
     "PowerLawModel",
     "StretchedExponentialModel",
     "AsymptoticModel",
+    "ImplicitAsymptoticModel",
     "FermiDiracModel",
     "StepProfileModel",
     "EXTRA_PARAMETERS",
+    "RestartsMixin",
+    "RESTARTS",
 ]
 
 #: Parameters read from the data and held fixed in the fit that still count as estimated
@@ -152,6 +159,37 @@ def asymptotic_to_knight(c, d, gamma):
             "G": 1.0 / ln_d, "tau": d / c}
 
 
+def asymptotic_implicit(t, c=5e-3, d=10.0, gamma=1.0):
+    """The paper's Eq. (28) solved for rho: ``gamma (1-rho)^2 e^{1/(gamma (1-rho))} = c t + d``.
+
+    With ``u = 1/(gamma (1 - rho))`` the equation reads ``e^u / (gamma u^2) = Y`` with
+    ``Y = c t + d``, whose large root is ``u = -2 W_{-1}(-1 / (2 sqrt(gamma Y)))``
+    (Lambert W, lower branch). Eq. (30) keeps only ``u = ln Y``; this keeps the
+    ``ln gamma + 2 ln(1 - rho)`` terms that Eq. (30) neglects. Below the branch point
+    ``gamma Y < e^2/4`` there is no solution; the function returns the branch point's
+    ``u = 2`` (rho = 1 - 1/(2 gamma)) there, which keeps it continuous.
+
+    Parameters
+    ----------
+    t : array_like
+        Time since the origin.
+    c, d : float
+        The constants of Eq. (28) (theory: ``c = D e^{1/gamma}/B``, ``d`` from rho(0)).
+    gamma : float
+        Tapping parameter (fixed at the run's value by default).
+    """
+    from scipy.special import lambertw
+
+    t = np.asarray(t, dtype=float)
+    Y = c * t + d
+    with np.errstate(invalid="ignore", divide="ignore"):
+        arg = -1.0 / (2.0 * np.sqrt(gamma * np.maximum(Y, 0.0)))
+        arg = np.maximum(arg, -1.0 / np.e)
+        u = -2.0 * np.real(lambertw(arg, k=-1))
+        u = np.where(np.isfinite(u), u, np.inf)
+        return 1.0 - 1.0 / (gamma * u)
+
+
 def fermi_dirac(z, rho_0=0.9, mu=500.0, T=1.0):
     """Generalised Fermi-Dirac profile (Hayakawa and Hong) over the whole column.
 
@@ -226,7 +264,43 @@ def _fallback_amplitude(y):
     return max(float(np.max(y) - np.min(y)), 1e-6)
 
 
-class _Law(lmfit.Model):
+#: Default number of restarts of a fit that ends unconverged (see :class:`RestartsMixin`).
+RESTARTS = 4
+
+
+class RestartsMixin:
+    """``fit()`` that restarts an unconverged fit from where it stopped.
+
+    Over a short window several of these laws are nearly degenerate (for t >> tau the
+    combinations ``A tau^p`` or ``(1/G - ln tau, delta_rho_inf/G)`` are all the data
+    fix), and Levenberg-Marquardt crawls along the valley until ``max_nfev``. A fit that
+    ends unconverged or without error bars is restarted from its end point (fresh
+    damping) up to ``restarts`` times; the result of smallest chi-square is returned,
+    a converged one preferred at equal chi-square. The judgement (success, bounds) is
+    left to :func:`granlog.fit.core.fit_slice`.
+    """
+
+    restarts = RESTARTS
+
+    def fit(self, data, params=None, **kwargs):
+        best = super().fit(data, params, **kwargs)
+        for _ in range(int(self.restarts)):
+            if best.success and best.errorbars:
+                break
+            try:
+                r = super().fit(data, best.params, **kwargs)
+            except Exception:  # noqa: BLE001 (keep the result we have)
+                break
+            better = r.chisqr < best.chisqr * (1.0 - 1e-9)
+            same_but_ok = (r.success and r.errorbars and r.chisqr <= best.chisqr * (1 + 1e-9))
+            if better or same_but_ok:
+                best = r
+            else:
+                break
+        return best
+
+
+class _Law(RestartsMixin, lmfit.Model):
     """An lmfit Model with granlog's defaults: independent variable ``t`` or ``z``."""
 
     _var = "t"
@@ -378,25 +452,70 @@ class AsymptoticModel(_Law):
         """
         t, y = _finite(self._x(t, kwargs), data)
         g = self.gamma if gamma is None else float(gamma)
-        with np.errstate(all="ignore"):
-            u = 1.0 / (g * np.clip(1.0 - y, 1e-300, None))
-        grid = [(tau,) for tau in _time_grid(t, 60)]
-        # given tau, ln d = mean(u - ln(1 + t/tau)); pick the tau of smallest residual in rho
-        best, c, d = np.inf, None, None
-        for (tau,) in grid:
-            ln_d = float(np.mean(u - np.log1p(t / tau)))
-            if not np.isfinite(ln_d) or ln_d <= 0:
-                continue
-            dd = np.exp(min(ln_d, 700.0))
-            r = float(np.sum((asymptotic(t, dd / tau, dd, g) - y) ** 2))
-            if r < best:
-                best, c, d = r, dd / tau, dd
-        if c is None:
-            c, d = 1e-3, np.e
+        c, d = _guess_cd(t, y, g, self._log_y, self.func, self._d_min(g))
         vals = {"c": c, "d": d}
         if gamma is not None:
             vals["gamma"] = g
         return self._params(kwargs, **vals)
+
+    @staticmethod
+    def _log_y(e, g):
+        """ln(c t + d) as a function of e = 1 - rho under Eq. (30)."""
+        return 1.0 / (g * e)
+
+    @staticmethod
+    def _d_min(g):
+        return 1.0
+
+
+class ImplicitAsymptoticModel(AsymptoticModel):
+    """lmfit Model of Eq. (28), :func:`asymptotic_implicit`; gamma fixed by default.
+
+    ``d`` is bounded below by the branch point ``e^2 / (4 gamma)`` of Eq. (28) (at the
+    run's gamma; when ``free_gamma`` the bound is that of the starting gamma).
+    """
+
+    def __init__(self, gamma=1.0, free_gamma=False, **kwargs):
+        self.gamma = float(gamma)
+        self.free_gamma = bool(free_gamma)
+        _Law.__init__(self, asymptotic_implicit, **kwargs)
+
+    def _set_hints(self):
+        self.set_param_hint("c", min=_TINY)
+        self.set_param_hint("d", min=self._d_min(self.gamma))
+        self.set_param_hint("gamma", value=self.gamma, min=_TINY, vary=self.free_gamma)
+
+    @staticmethod
+    def _log_y(e, g):
+        """ln(c t + d) as a function of e = 1 - rho under Eq. (28)."""
+        return np.log(g) + 2.0 * np.log(e) + 1.0 / (g * e)
+
+    @staticmethod
+    def _d_min(g):
+        return np.e**2 / (4.0 * g) * (1.0 + 1e-9)
+
+
+def _guess_cd(t, y, g, log_y, func, d_min):
+    """(c, d) of Eq. (28)/(30) from the data: ``ln(c t + d) = log_y(1 - rho)``.
+
+    For each ``tau = d/c`` on a log grid, ``ln d = mean(log_y - ln(1 + t/tau))``; the
+    pair of smallest squared residual in rho is returned.
+    """
+    with np.errstate(all="ignore"):
+        ly = log_y(np.clip(1.0 - y, 1e-300, None), g)
+    best, c, d = np.inf, None, None
+    for tau in _time_grid(t, 60):
+        ln_d = float(np.mean(ly - np.log1p(t / tau)))
+        if not np.isfinite(ln_d):
+            continue
+        dd = max(np.exp(min(ln_d, 700.0)), d_min * (1 + 1e-6))
+        with np.errstate(all="ignore"):
+            r = float(np.sum((func(t, dd / tau, dd, g) - y) ** 2))
+        if r < best:
+            best, c, d = r, dd / tau, dd
+    if c is None:
+        c, d = 1e-3, max(np.e, d_min * 2)
+    return c, d
 
 
 # --------------------------------------------------------------------------- profiles
@@ -427,9 +546,14 @@ class FermiDiracModel(_Law):
 
 
 class StepProfileModel(_Law):
-    """lmfit Model of :func:`step_profile`; the interface ``b`` is fixed (from the data)."""
+    """lmfit Model of :func:`step_profile`; the interface ``b`` is fixed (from the data).
+
+    ``threshold``: a site is occupied when rho > threshold (the run's
+    ``interface_threshold``); ``b`` is the top-most occupied site.
+    """
 
     _var = "z"
+    threshold = 1e-6
 
     def __init__(self, **kwargs):
         super().__init__(step_profile, **kwargs)
@@ -441,11 +565,11 @@ class StepProfileModel(_Law):
         self.set_param_hint("b", vary=False)
 
     def guess(self, data, z=None, b=None, **kwargs):
-        """``b``: the top-most site above 1e-6 (unless given); then a scan of ``beta``
-        with ``rho_1`` and ``s`` by least squares on the sites below ``b``."""
+        """``b``: the top-most site above ``threshold`` (unless given); then a scan of
+        ``beta`` with ``rho_1`` and ``s`` by least squares on the sites below ``b``."""
         z, y = _finite(self._x(z, kwargs), data)
         if b is None:
-            occ = z[y > 1e-6]
+            occ = z[y > self.threshold]
             b = float(occ.max()) if occ.size else float(z.max())
         inside = z <= b
         zi, yi = z[inside], y[inside]
@@ -483,6 +607,11 @@ def _register():
             expression="rho(t) = 1 - (1/(gamma ln d)) / (1 + ln(1 + c t/d) / ln d), gamma "
                        "fixed at the run's value",
             archive_kind="fit_asymptotic"),
+        Law(name="implicit", kind="relaxation", model=ImplicitAsymptoticModel,
+            equation="Eq. (28)",
+            expression="gamma (1-rho)^2 exp(1/(gamma (1-rho))) = c t + d solved for rho "
+                       "(Lambert W), gamma fixed at the run's value",
+            archive_kind="fit_implicit"),
         Law(name="fermi_dirac", kind="profile", model=FermiDiracModel,
             equation="generalised Fermi-Dirac (Hayakawa and Hong)",
             expression="rho(z) = rho_0 / (1 + exp((z - mu)/T)), whole column",

@@ -1,0 +1,563 @@
+"""Model selection between the Knight law and its rivals: :func:`compare_laws`.
+
+Every law of :mod:`granlog.fit.registry` (Eq. (1) and the competitors of
+:mod:`granlog.fit.laws`) is fitted per seed (and per index of any other dimension)
+with the generic core :func:`granlog.fit.core.fit_along` (``xarray.apply_ufunc`` with
+``dask="parallelized"``), over one or several fit windows, and ranked per fit by an
+information criterion.
+
+Information criteria
+--------------------
+With ``n`` points, residual sum of squares ``RSS`` and ``k`` estimated parameters,
+``AIC = n ln(RSS/n) + 2k`` and ``BIC = n ln(RSS/n) + k ln n`` (Gaussian likelihood of
+equal, unknown variance; lmfit's definitions). ``k`` counts the varying parameters of
+the fit plus those read from the data (the step profile's interface, see
+:data:`granlog.fit.laws.EXTRA_PARAMETERS`); Eq. (30)'s gamma is the run's known
+constant and is not counted. The densities of a run are deterministic: the residuals
+are the law's systematic misfit, not noise, so a difference ``dAIC`` is best read as
+``n ln(RSS_1/RSS_2)``, i.e. a ratio of residual RMS ``exp(dAIC / (2n))`` (the
+``rms`` variable gives the RMS itself). AIC and BIC compare laws on the same points
+only: compare within a window, never across windows.
+
+Which fits are ranked
+---------------------
+Every fit whose chi-square is finite is ranked, also those flagged ``success =
+False`` by the core (no convergence, no error bars, a parameter on its bound): their
+``value`` is NaN (data contract) but their AIC is that of the point where the
+optimiser stopped, an upper bound of the law's best. A flagged law that wins, wins; a
+flagged law that loses loses by at most its ``delta_aic``. ``message`` says why each
+fit was flagged; the ensemble verdict counts the flagged fits per law.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from .core import fit_along
+from .laws import (
+    EXTRA_PARAMETERS,
+    RESTARTS,
+    AsymptoticModel,
+    ImplicitAsymptoticModel,
+    RestartsMixin,
+    asymptotic,
+    asymptotic_implicit,
+)
+from .models import KnightModel
+from .registry import get_law
+
+__all__ = [
+    "compare_laws",
+    "compare_windows",
+    "law_curve",
+    "RELAXATION_LAWS",
+    "PROFILE_LAWS",
+    "DEFAULT_WINDOWS",
+]
+
+#: Relaxation laws compared by default (registry names).
+RELAXATION_LAWS = ("knight", "two_exp", "power", "stretched", "asymptotic", "implicit")
+#: Laws whose gamma is the run's (fixed by default).
+GAMMA_LAWS = {"asymptotic": AsymptoticModel, "implicit": ImplicitAsymptoticModel}
+#: Profile laws compared by default.
+PROFILE_LAWS = ("step", "fermi_dirac")
+#: Default fit windows: the last 1, 2, 4 and 6 decades of the run's time.
+DEFAULT_WINDOWS = (1, 2, 4, 6)
+
+
+class RestartedKnightModel(RestartsMixin, KnightModel):
+    """Eq. (1) with the same restarts as its rivals (:class:`~granlog.fit.laws.RestartsMixin`).
+
+    :func:`granlog.fit_knight` makes one fit from the guess; the comparison gives every
+    law the same optimiser, restarts included, so that no law loses by its optimiser.
+    """
+
+
+def _model(name, *, gamma=None, free_gamma=False, threshold=1e-6, restarts=RESTARTS):
+    """A fresh lmfit Model for law ``name`` with the comparison's settings."""
+    if name == "knight":
+        m = RestartedKnightModel(nan_policy="omit")
+    elif name in GAMMA_LAWS:
+        m = GAMMA_LAWS[name](gamma=1.0 if gamma is None else gamma, free_gamma=free_gamma)
+    elif name == "step":
+        m = get_law(name).make_model()
+        m.threshold = float(threshold)
+    else:
+        m = get_law(name).make_model()
+    if isinstance(m, RestartsMixin):
+        m.restarts = int(restarts)
+    return m
+
+
+def _n_varying(model):
+    return sum(1 for p in model.make_params().values() if p.vary and p.expr is None)
+
+
+# ----------------------------------------------------------------------------- windows
+def compare_windows(time, window=None):
+    """The fit windows of :func:`compare_laws` as a list of dicts.
+
+    Parameters
+    ----------
+    time : array_like
+        The run's output times (since the origin).
+    window : None, number, (t_min, t_max) or a list of these
+        ``None``: :data:`DEFAULT_WINDOWS`. A number ``k``: the last ``k`` decades,
+        ``[t_end 10^-k, t_end]`` with ``t_end`` the last output time (t = 0 is on no
+        decade: pass ``(0, None)`` to include the origin). A pair: ``[t_min, t_max]``
+        inclusive, ``None`` for an open side.
+
+    Returns
+    -------
+    list of dict
+        ``label``, ``t_min``, ``t_max`` (requested, NaN when open), ``decades``
+        (log10(t_max/t_min) of the requested window, NaN if undefined).
+    """
+    time = np.asarray(time, dtype=float)
+    t_end = float(np.nanmax(time))
+    if window is None:
+        window = list(DEFAULT_WINDOWS)
+    if isinstance(window, int | float | np.integer | np.floating) or (
+        isinstance(window, tuple) and len(window) == 2
+        and not isinstance(window[0], tuple | list)
+    ):
+        window = [window]
+    out = []
+    for w in window:
+        if isinstance(w, int | float | np.integer | np.floating):
+            k = float(w)
+            if not k > 0:
+                raise ValueError(f"window = {w!r}: a number of decades must be > 0")
+            lo, hi = t_end * 10.0 ** (-k), t_end
+            label = f"last {k:g} decade{'s' if k != 1 else ''}"
+        else:
+            try:
+                lo, hi = w
+            except (TypeError, ValueError):
+                raise ValueError(f"window = {w!r}: expected a number of decades or "
+                                 "(t_min, t_max)") from None
+            lo = -np.inf if lo is None else float(lo)
+            hi = np.inf if hi is None else float(hi)
+            if not lo < hi:
+                raise ValueError(f"window = {w!r}: need t_min < t_max")
+            label = f"t in [{lo:g}, {hi:g}]"
+        dec = math.log10(min(hi, t_end) / lo) if lo > 0 else float("nan")
+        out.append({"label": label, "t_min": lo, "t_max": hi, "decades": dec})
+    return out
+
+
+# --------------------------------------------------------------------------- fitting
+def _gamma_of(ds, y):
+    """The run's gamma: a coordinate of ``y`` (sweeps) or the ``gamma`` attribute."""
+    if "gamma" in y.coords:
+        return y["gamma"]
+    if "gamma" in ds.attrs:
+        return float(ds.attrs["gamma"])
+    raise ValueError("the dataset records no gamma (attribute or coordinate) for Eq. (30); "
+                     "pass asymptotic_gamma='free' or a number")
+
+
+def _fit(y, name, *, dim, mask, gamma, free_gamma, threshold, restarts, fit_kws, errors):
+    """fit_along for one law; Eq. (30) once per distinct gamma of a sweep."""
+    kw = {"dim": dim, "mask": mask, "fit_kws": fit_kws, "errors": errors}
+    if name not in GAMMA_LAWS or not isinstance(gamma, xr.DataArray):
+        model = _model(name, gamma=gamma, free_gamma=free_gamma, threshold=threshold,
+                       restarts=restarts)
+        return fit_along(y, model, **kw), _n_varying(model)
+    out = None
+    for g in np.unique(np.asarray(gamma.values, dtype=float)):
+        model = _model(name, gamma=float(g), free_gamma=free_gamma, restarts=restarts)
+        here = gamma == g
+        part = fit_along(y.where(here), model, **kw)
+        out = part if out is None else xr.where(here, part, out)
+    for v in ("message", "report"):
+        out[v] = out[v].astype(object)
+    return out, _n_varying(model)
+
+
+def _union(lists):
+    seen = []
+    for names in lists:
+        for n in names:
+            if n not in seen:
+                seen.append(n)
+    return seen
+
+
+def _stack_laws(fits, laws, nvary):
+    """Stack per-law fits (different params) along ``law`` on the union of params."""
+    params = _union([list(f["param"].values) for f in fits])
+    aligned = []
+    for f in fits:
+        f = f.reindex(param=params, param2=params)
+        for v in ("message", "report"):
+            f[v] = f[v].astype(object)
+        aligned.append(f)
+    out = xr.concat(aligned, dim=xr.DataArray(list(laws), dims="law", name="law"),
+                    coords="minimal", compat="override", join="outer")
+    uses = np.array([[p in list(f["param"].values) for p in params] for f in fits])
+    out["has_param"] = (("law", "param"), uses)
+    out["has_param"].attrs["long_name"] = "the parameter belongs to the law"
+    k = np.array([nvary[n] + EXTRA_PARAMETERS.get(n, 0) for n in laws], dtype=np.int64)
+    out["nparams"] = ("law", k)
+    out["nparams"].attrs.update(long_name="estimated parameters k in AIC/BIC", units="1")
+    return out
+
+
+def _criteria(out):
+    """AIC, BIC and residual RMS from chi-square, n and k (see the module docstring)."""
+    n = out["ndata"].astype(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ll = n * np.log(out["chisqr"] / n)
+    ok = np.isfinite(ll) & (n > 0)
+    out["aic"] = (ll + 2 * out["nparams"]).where(ok)
+    out["bic"] = (ll + np.log(n) * out["nparams"]).where(ok)
+    out["rms"] = np.sqrt(out["chisqr"] / n).where(ok)
+    out["aic"].attrs.update(long_name="Akaike information criterion n ln(RSS/n) + 2k",
+                            units="1")
+    out["bic"].attrs.update(long_name="Bayesian information criterion n ln(RSS/n) + k ln n",
+                            units="1")
+    out["rms"].attrs.update(long_name="residual root mean square sqrt(RSS/n)", units="1")
+    out["ranked"] = ok
+    out["ranked"].attrs["long_name"] = "finite chi-square: the fit takes part in the ranking"
+    return out
+
+
+def _verdict(out, ens_dim):
+    """Per-fit ranking and the ensemble verdict over ``ens_dim`` (usually ``seed``)."""
+    laws = list(out["law"].values)
+    for crit in ("aic", "bic"):
+        c = out[crit]
+        best = c.min("law", skipna=True)
+        delta = c - best
+        out[f"delta_{crit}"] = delta
+        out[f"delta_{crit}"].attrs.update(
+            long_name=f"{crit.upper()} minus the smallest {crit.upper()} of the laws",
+            units="1")
+        filled = c.fillna(np.inf)
+        idx = filled.argmin("law")
+        anyfinite = np.isfinite(c).any("law")
+        names = np.asarray(laws, dtype=object)[idx.values]
+        names = np.where(anyfinite.values, names, "none")
+        out[f"best_{crit}"] = (idx.dims, names.astype(object))
+        out[f"best_{crit}"].attrs["long_name"] = f"law of smallest {crit.upper()}"
+        second = delta.where(delta > 0).min("law", skipna=True)
+        out[f"margin_{crit}"] = second
+        out[f"margin_{crit}"].attrs.update(
+            long_name=f"{crit.upper()} of the runner-up minus that of the winner", units="1")
+        win = xr.concat([(out[f"best_{crit}"] == n) for n in laws], dim="law")
+        win = win.assign_coords(law=out["law"])
+        if ens_dim in win.dims:
+            out[f"wins_{crit}"] = win.sum(ens_dim).astype(np.int64)
+            out[f"delta_{crit}_median"] = delta.median(ens_dim, skipna=True)
+            out[f"delta_{crit}_min"] = delta.min(ens_dim, skipna=True)
+            out[f"delta_{crit}_max"] = delta.max(ens_dim, skipna=True)
+            for s in ("median", "min", "max"):
+                out[f"delta_{crit}_{s}"].attrs.update(
+                    long_name=f"{s} over {ens_dim} of delta_{crit}", units="1")
+        else:
+            out[f"wins_{crit}"] = win.astype(np.int64)
+        out[f"wins_{crit}"].attrs.update(long_name=f"fits won by the law ({crit.upper()})",
+                                         units="1")
+    if ens_dim in out["success"].dims:
+        out["n_flagged"] = (~out["success"]).sum(ens_dim).astype(np.int64)
+        out["n_fits"] = xr.ones_like(out["success"], dtype=np.int64).sum(ens_dim)
+    else:
+        out["n_flagged"] = (~out["success"]).astype(np.int64)
+        out["n_fits"] = xr.ones_like(out["success"], dtype=np.int64)
+    out["n_flagged"].attrs.update(long_name="fits flagged success = False", units="1")
+    out["n_fits"].attrs.update(long_name="fits per law", units="1")
+    return out
+
+
+def verdict_text(out, crit="aic"):
+    """One line per window (and per index of other ensemble-level dims): who wins, by how much.
+
+    Example: ``last 2 decades: knight wins 4/4 seeds; runner-up power by median dAIC
+    = 312 (RMS x 12.1)``.
+    """
+    lines = []
+    wins = out[f"wins_{crit}"]
+    group_dims = [d for d in wins.dims if d != "law"]
+    for idx in np.ndindex(*[wins.sizes[d] for d in group_dims]):
+        sel = dict(zip(group_dims, idx, strict=True))
+        w = wins.isel(sel)
+        n = int(out["n_fits"].isel(sel).max())
+        order = np.argsort(-w.values, kind="stable")
+        top = str(out["law"].values[order[0]])
+        head = ", ".join(f"{k}={out[k].values[v]}" if k != "window" else
+                         str(out["window_label"].values[v]) for k, v in sel.items())
+        med = out.get(f"delta_{crit}_median")
+        text = f"{head}: {top} wins {int(w.values[order[0]])}/{n}"
+        if med is not None:
+            m = med.isel(sel)
+            rest = m.where(m["law"] != top).dropna("law")
+            if rest.size:
+                j = int(np.argmin(rest.values))
+                ru = str(rest["law"].values[j])
+                dv = float(rest.values[j])
+                rms = out["rms"].isel(sel)
+                ratio = (rms.sel(law=ru) / rms.sel(law=top)).median()
+                text += (f"; runner-up {ru}, median d{crit.upper()} = {dv:.3g} "
+                         f"(median RMS ratio {float(ratio):.3g})")
+        flagged = out["n_flagged"].isel(sel)
+        fl = [f"{law}:{int(v)}" for law, v in zip(out["law"].values, flagged.values,
+                                                   strict=True) if v]
+        if fl:
+            text += f"; flagged fits {', '.join(fl)}"
+        lines.append(text)
+    return "\n".join(lines)
+
+
+def _theory(ds, y):
+    """Eq. (28)-(30)'s own constants per seed: c = D e^{1/gamma} / B, d from rho(0)."""
+    if "mass" not in ds or "D" not in ds.attrs:
+        return None
+    gamma = _gamma_of(ds, y)
+    D = ds["D"] if "D" in ds.coords else float(ds.attrs["D"])
+    B = ds["mass"]
+    rho0 = y.sel(time=0.0) if 0.0 in y["time"].values else None
+    c = D * np.exp(1.0 / gamma) / B
+    out = {"c_theory": c}
+    if rho0 is not None:
+        e = 1.0 - rho0
+        out["d_theory"] = gamma * e**2 * np.exp(1.0 / (gamma * e))
+    return out, gamma
+
+
+# ------------------------------------------------------------------------- public API
+def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
+                 asymptotic_gamma="run", restarts=RESTARTS, fit_kws=None, errors="coerce",
+                 ensemble_dim="seed"):
+    """Fit competing laws to a run and rank them: which law describes the data best?
+
+    Relaxation laws are fitted to ``density(time)`` over each fit window; profile
+    laws to ``rho(z)`` over the whole column at each of ``times``. Every fit goes
+    through :func:`granlog.fit.core.fit_along` (per seed and per index of any other
+    dimension, with Dask when ``ds`` is chunked).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run (``granlog.run`` or ``open_archive``). With ``origin = "gap"`` its
+        ``time`` counts from each seed's origin (the paper's t = 0).
+    laws : sequence of str, optional
+        Registry names. Default: all relaxation laws :data:`RELAXATION_LAWS`
+        (``knight`` Eq. (1), ``two_exp``, ``power``, ``stretched``, ``asymptotic``
+        Eq. (30)); or profile laws (``step`` Eq. (14)+(13), ``fermi_dirac``). One kind
+        per call.
+    window : None, number, (t_min, t_max) or list
+        Fit windows of the relaxation laws (see :func:`compare_windows`); default the
+        last 1, 2, 4 and 6 decades.
+    times : sequence of float, optional
+        Profile laws: output times at which to compare (default: the last).
+    variable : str, optional
+        Variable fitted (default ``density`` or ``rho``).
+    asymptotic_gamma : {"run", "free"} or float
+        Eq. (30)'s gamma: fixed at the run's value (default; the law then has its two
+        constants c and d), free (three constants), or fixed at a number.
+    restarts : int
+        Restarts of an unconverged fit (every law gets the same; see
+        :class:`~granlog.fit.laws.RestartsMixin`).
+    fit_kws : dict, optional
+        Extra keywords for ``lmfit.Model.fit``.
+    errors : {"coerce", "raise"}
+        Failed fits are data (default) or raise :class:`~granlog.fit.FitError`.
+    ensemble_dim : str
+        Dimension over which the verdict counts wins (default ``seed``).
+
+    Returns
+    -------
+    xarray.Dataset
+        ``granlog_kind = "compare"``. Dims ``window`` (relaxation) or ``time``
+        (profiles), ``law``, the run's other dims (``seed``, sweep dims), ``param``
+        (union of the laws' parameters; ``has_param(law, param)`` says which belong to
+        which law), ``param2``. Per fit: ``value``, ``stderr``, ``init_value``,
+        ``correl``, ``chisqr``, ``redchi``, ``ndata``, ``nfev``, ``success``,
+        ``message``, ``report``, ``aic``, ``bic``, ``rms``, ``delta_aic``,
+        ``delta_bic``, ``t_first``/``t_last`` (or ``z_first``/``z_last``); per
+        window and seed ``best_aic``, ``best_bic``, ``margin_aic``, ``margin_bic``;
+        the ensemble verdict ``wins_aic``, ``wins_bic``, ``delta_aic_median``
+        (/min/max), ``n_flagged``, ``n_fits`` per law; ``nparams(law)``. Attributes:
+        the windows (``fit_windows``), the verdict text (``verdict_aic``,
+        ``verdict_bic``), the laws' expressions. Computed (not lazy): the verdict
+        needs the numbers.
+    """
+    from .. import __version__
+    from .attrs import SOURCE_ATTRS
+
+    laws = list(RELAXATION_LAWS if laws is None else ([laws] if isinstance(laws, str)
+                                                       else laws))
+    if not laws:
+        raise ValueError("laws: give at least one law")
+    kinds = {get_law(n).kind for n in laws}
+    if len(kinds) > 1:
+        raise ValueError(f"laws {laws}: mix relaxation and profile laws; compare one kind "
+                         "per call")
+    kind = kinds.pop()
+    if errors not in ("coerce", "raise"):
+        raise ValueError(f"errors = {errors!r}: allowed 'coerce' or 'raise'")
+    variable = variable or get_law(laws[0]).variable
+    if variable not in ds:
+        hint = " (run the scene with profiles = true)" if variable == "rho" else ""
+        raise ValueError(f"the dataset has no variable {variable!r} to fit{hint}")
+    y = ds[variable]
+    if kind == "relaxation":
+        res, wattrs = _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts,
+                                          fit_kws, errors)
+    else:
+        res, wattrs = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors)
+    res = _criteria(res)
+    res = _verdict(res, ensemble_dim)
+    res = res.compute()
+    attrs = {
+        "granlog_kind": "compare",
+        "granlog_version": __version__,
+        "compare_kind": kind,
+        "variable": variable,
+        "laws": " ".join(laws),
+        "criteria": "AIC = n ln(RSS/n) + 2k, BIC = n ln(RSS/n) + k ln n; unweighted "
+                    "least squares (lmfit leastsq with restarts); fits with finite RSS are "
+                    "ranked, flagged ones included (see message)",
+        "ensemble_dim": ensemble_dim,
+        "Conventions": "CF-1.8",
+    }
+    for n in laws:
+        law = get_law(n)
+        attrs[f"law_{n}"] = f"{law.equation}: {law.expression}"
+    attrs.update(wattrs)
+    attrs["source_path"] = str(ds.encoding.get("source", "none"))
+    for key in SOURCE_ATTRS:
+        if key in ds.attrs:
+            attrs[f"source_{key}"] = ds.attrs[key]
+    for key in ("L", "gamma", "D", "mobility", "origin", "gap_threshold", "solver"):
+        if key in ds.attrs:
+            attrs[f"source_{key}"] = ds.attrs[key]
+    res.attrs = attrs
+    res.attrs["verdict_aic"] = verdict_text(res, "aic")
+    res.attrs["verdict_bic"] = verdict_text(res, "bic")
+    return res
+
+
+def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws, errors):
+    if "time" not in y.dims:
+        raise ValueError(f"variable {y.name!r} has no 'time' dimension (dims {y.dims})")
+    time = ds["time"].values.astype(float)
+    wins = compare_windows(time, window)
+    needs = any(n in GAMMA_LAWS for n in laws)
+    if asymptotic_gamma == "run":
+        gamma, free = (_gamma_of(ds, y) if needs else None), False
+    elif asymptotic_gamma == "free":
+        gamma = _gamma_of(ds, y) if ("gamma" in ds.attrs or "gamma" in y.coords) else 1.0
+        free = True
+    else:
+        gamma, free = float(asymptotic_gamma), False
+    per_window = []
+    for w in wins:
+        keep = (time >= w["t_min"]) & (time <= w["t_max"])
+        mask = ds["time"].copy(data=keep)
+        fits, nvary = [], {}
+        for name in laws:
+            f, nv = _fit(y, name, dim="time", mask=mask, gamma=gamma, free_gamma=free,
+                         threshold=None, restarts=restarts, fit_kws=fit_kws, errors=errors)
+            fits.append(f)
+            nvary[name] = nv
+        st = _stack_laws(fits, laws, nvary)
+        st = st.rename({"x_first": "t_first", "x_last": "t_last"})
+        per_window.append(st)
+    res = xr.concat(per_window, dim="window", coords="minimal", compat="override",
+                    join="outer")
+    for v in ("message", "report"):
+        res[v] = res[v].astype(object)
+    res["has_param"] = per_window[0]["has_param"]
+    res["nparams"] = per_window[0]["nparams"]
+    res = res.assign_coords(
+        window=("window", np.arange(len(wins))),
+        window_label=("window", [w["label"] for w in wins]),
+        window_t_min=("window", [w["t_min"] for w in wins]),
+        window_t_max=("window", [w["t_max"] for w in wins]),
+        window_decades=("window", [w["decades"] for w in wins]),
+    )
+    res["t_first"].attrs.update(long_name="first time fitted", units="1")
+    res["t_last"].attrs.update(long_name="last time fitted", units="1")
+    th = _theory(ds, y) if needs else None
+    if th is not None:
+        consts, g = th
+        for k, v in consts.items():
+            res[k] = v.drop_vars("time", errors="ignore")
+            res[k].attrs.update(long_name=f"the theory's {k[0]} of Eq. (28)/(30) "
+                                          "(c = D e^(1/gamma)/B, d from rho(t=0))", units="1")
+        if "d_theory" in consts:
+            rms = []
+            for func in (asymptotic, asymptotic_implicit):
+                curve = xr.apply_ufunc(func, ds["time"], consts["c_theory"],
+                                       consts["d_theory"], g)
+                per = []
+                for w in wins:
+                    sel = (ds["time"] >= w["t_min"]) & (ds["time"] <= w["t_max"])
+                    per.append(np.sqrt(((y - curve) ** 2).where(sel).mean("time")))
+                rms.append(xr.concat(per, dim="window"))
+            res["rms_theory"] = xr.concat(rms, dim="theory").assign_coords(
+                window=res["window"], theory=["asymptotic", "implicit"]
+            ).drop_vars("time", errors="ignore")
+            res["rms_theory"].attrs.update(
+                long_name="residual RMS of Eq. (30) (asymptotic) and Eq. (28) (implicit) "
+                          "with the theory's c and d, no fit", units="1")
+    wattrs = {
+        "fit_windows": "; ".join(
+            f"{w['label']}: {w['t_min']:g} <= t <= {w['t_max']:g}" for w in wins),
+        "asymptotic_gamma": ("free" if free else
+                             "fixed at the run's gamma" if asymptotic_gamma == "run"
+                             else f"fixed at {gamma:g}"),
+        "time_axis": "time since the origin (origin = gap: the paper's t = 0)",
+    }
+    return res, wattrs
+
+
+def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
+    from .profile import select_times
+
+    if "z" not in y.dims:
+        raise ValueError(f"variable {y.name!r} has no 'z' dimension (dims {y.dims})")
+    if times is None:
+        times = [float(ds["time"].values[-1])]
+    sub = select_times(ds, times)
+    yy = sub[y.name]
+    mask = sub["z"] >= 1
+    thr = float(ds.attrs.get("interface_threshold", 1e-6))
+    fits, nvary = [], {}
+    for name in laws:
+        f, nv = _fit(yy, name, dim="z", mask=mask, gamma=None, free_gamma=False,
+                     threshold=thr, restarts=restarts, fit_kws=fit_kws, errors=errors)
+        fits.append(f)
+        nvary[name] = nv
+    res = _stack_laws(fits, laws, nvary).rename({"x_first": "z_first", "x_last": "z_last"})
+    if "interface" in sub:
+        res["interface"] = sub["interface"].astype(np.int64)
+    wattrs = {
+        "fit_windows": f"whole column z = 1 .. {int(ds['z'].values.max())} at t = "
+                       + ", ".join(f"{t:g}" for t in np.atleast_1d(times)),
+        "site_rule": "every site z = 1 .. L (both laws see the same points); the step "
+                     f"law's interface b = top-most site with rho > {thr:g}, counted as "
+                     "one estimated parameter",
+    }
+    return res, wattrs
+
+
+def law_curve(res, law, x, **index):
+    """Evaluate the fitted ``law`` of a :func:`compare_laws` result at ``x``.
+
+    ``index`` selects one fit (e.g. ``window=0, seed=3``); returns NaN when the fit
+    has no values (flagged).
+    """
+    law_obj = get_law(law)
+    sel = res.sel(law=law).isel(**{k: v for k, v in index.items() if k in res.dims}) \
+        if index else res.sel(law=law)
+    names = [p for p, u in zip(res["param"].values, res["has_param"].sel(law=law).values,
+                               strict=True) if u]
+    vals = {p: float(sel["value"].sel(param=p)) for p in names}
+    func = law_obj.model().func
+    return func(np.asarray(x, dtype=float), **vals)
