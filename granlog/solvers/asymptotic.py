@@ -1,0 +1,235 @@
+"""The asymptotic law Eq. (30) (``solver = "asymptotic"``) and its Knight parameters.
+
+For a = 1 - epsilon, epsilon -> 0, the mean-field Eq. (23) becomes Eq. (24),
+d epsilon/dt = -c exp(-1 / (gamma epsilon)) with c = D e^{1/gamma} / B; its integral
+Eq. (27) with the expansion Eq. (26) of Ei gives Eq. (28),
+gamma epsilon^2 e^{1/(gamma epsilon)} = c t + d with
+d = gamma epsilon_0^2 e^{1/(gamma epsilon_0)}, and dropping ln gamma + 2 ln epsilon
+against 1 / (gamma epsilon) in Eq. (29) gives the final form Eq. (30)
+
+.. math:: \\rho(t) = 1 - \\frac{1 / (\\gamma \\ln d)}{1 + \\ln(1 + c t / d) / \\ln d},
+
+which is the Knight law Eq. (1) with rho_inf = 1, delta_rho_inf = 1 / (gamma ln d),
+G = 1 / ln d and tau = d / c (:func:`knight_parameters`).
+
+granlog's conventions:
+
+- c carries the mean-field prefactor k = ``scene.meanfield_prefactor`` of Eq. (23):
+  c = k D e^{1/gamma} / B (k = 1 is Eq. (24)), so that Eq. (30) is the late-time
+  form of the same equation the ``meanfield`` solver integrates.
+- Fermi law: m(alpha) = 1 / (1 + e^{(alpha - 1)/gamma}) -> e^{1/gamma} e^{-alpha/gamma}
+  as alpha = a / (1 - a) -> infinity, i.e. the exponential law with D e^{1/gamma}
+  in place of D; so c gains a factor e^{1/gamma} (an extension, not in the paper).
+- epsilon_0 = 1 - a(0) with a(0) = B / b(0) as in the mean field
+  (:func:`granlog.solvers.meanfield.initial_bulk_density`); with origin = "gap" the
+  clock starts where the mean-field a(t) reaches ``gap_threshold``, and
+  epsilon_0 = 1 - gap_threshold.
+- Eq. (30) needs ln d > 0; it is negative at early times when ln d is small
+  (the expansion behind it holds for c t >> d): where it gives rho <= 0 the outputs
+  are NaN (interface 0) and ``attrs["valid_from"]`` says from which time it is
+  positive. ``density`` maps to the block as in the mean field: H = B^2 / (2 rho),
+  interface = ceil(B / rho), gap = rho.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._validate import SceneError
+from .base import SolverFailure, SolverResult
+from .meanfield import _check_args, block_observables, initial_bulk_density, meanfield_time
+
+__all__ = ["solve_asymptotic", "asymptotic_density", "asymptotic_constants",
+           "knight_parameters"]
+
+
+def asymptotic_constants(a0, B, D, gamma, law="exponential", k=1.0):
+    """Constants c (Eq. (24)) and d (Eq. (28)) of Eq. (30).
+
+    Parameters
+    ----------
+    a0 : float
+        Bulk density at the start of the clock, 0 < a0 < 1.
+    B, D, gamma : float
+        Mass, rate constant and tapping parameter.
+    law : {"exponential", "fermi"}
+        Mobility law (the Fermi law multiplies c by e^{1/gamma}, see the module notes).
+    k : float
+        Mean-field prefactor (1 in the paper).
+
+    Returns
+    -------
+    c, d : float
+        ``c = k D e^{1/gamma} / B`` and ``d = gamma (1 - a0)^2 e^{1/(gamma (1 - a0))}``.
+    """
+    if not 0.0 < a0 < 1.0:
+        raise SceneError(f"a0 = {a0!r} is out of range for Eq. (30): allowed (0, 1)")
+    eps0 = 1.0 - a0
+    c = k * D * math.exp(1.0 / gamma) / B
+    if law == "fermi":
+        c *= math.exp(1.0 / gamma)
+    elif law != "exponential":
+        raise ValueError(f"mobility = {law!r} is not 'exponential' or 'fermi'")
+    x0 = 1.0 / (gamma * eps0)
+    if x0 > 700:
+        raise SceneError(
+            f"a0 = {a0!r}: d = gamma (1 - a0)^2 exp(1 / (gamma (1 - a0))) overflows float64"
+        )
+    d = gamma * eps0**2 * math.exp(x0)
+    return c, d
+
+
+def knight_parameters(a0, B, D, gamma, law="exponential", k=1.0):
+    """Knight parameters of Eq. (1) equivalent to Eq. (30).
+
+    Eq. (30) is Eq. (1), rho(t) = rho_inf - delta_rho_inf / (1 + G ln(1 + t / tau)),
+    with
+
+    - rho_inf = 1
+    - delta_rho_inf = 1 / (gamma ln d)
+    - G = 1 / ln d
+    - tau = d / c
+
+    and c, d from :func:`asymptotic_constants` (same arguments).
+
+    Returns
+    -------
+    dict
+        ``{"rho_inf", "delta_rho_inf", "G", "tau"}`` (floats); also ``"c"`` and ``"d"``.
+
+    Raises
+    ------
+    SceneError
+        When d <= 1 (ln d <= 0): Eq. (30) then has no Knight form with G > 0.
+    """
+    c, d = asymptotic_constants(a0, B, D, gamma, law, k)
+    ln_d = math.log(d)
+    if ln_d <= 0.0:
+        raise SceneError(
+            f"Eq. (30) needs d > 1, but d = {d:.6g} (ln d = {ln_d:.3g}) for a0 = {a0!r}, "
+            f"gamma = {gamma!r}: start the clock at a denser state (origin = 'gap' with a "
+            "larger gap_threshold) or use solver = 'meanfield'"
+        )
+    return {
+        "rho_inf": 1.0,
+        "delta_rho_inf": 1.0 / (gamma * ln_d),
+        "G": 1.0 / ln_d,
+        "tau": d / c,
+        "c": c,
+        "d": d,
+    }
+
+
+def asymptotic_density(t, a0, B, D, gamma, law="exponential", k=1.0):
+    """Eq. (30): rho(t) = 1 - (1 / (gamma ln d)) / (1 + ln(1 + c t / d) / ln d).
+
+    Same arguments as :func:`asymptotic_constants`; ``t`` (array) counted from the time
+    at which the bulk density is ``a0``. Values are returned as the formula gives them
+    (they may be <= 0 at early times when ln d is small).
+    """
+    p = knight_parameters(a0, B, D, gamma, law, k)
+    t = np.asarray(t, dtype=np.float64)
+    return p["rho_inf"] - p["delta_rho_inf"] / (1.0 + p["G"] * np.log1p(t / p["tau"]))
+
+
+def solve_asymptotic(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
+    """Evaluate Eq. (30) for every seed at ``times``.
+
+    Parameters
+    ----------
+    scene : Scene
+        Uses ``D, gamma, mobility, meanfield_prefactor, origin, gap_threshold,
+        interface_threshold, origin_max``.
+    rho0 : ndarray, shape (n, L)
+        Initial profiles: they fix B and a(0) = B / b(0).
+    times : ndarray
+        Output times relative to the origin (sorted, >= 0).
+    progress : callable, optional
+        ``progress(dt)`` with the model time covered (called once).
+    seeds : list of int, optional
+        Seed labels.
+    t_start : ndarray, shape (n,), optional
+        Absolute model time of ``rho0``; default 0.
+
+    Returns
+    -------
+    SolverResult
+        density = Eq. (30) (NaN where it is <= 0), H = B^2 / (2 rho),
+        interface = ceil(B / rho) (0 where NaN), gap = rho; ``rho_last`` None;
+        ``t_origin`` with origin = "gap" (the mean-field time of a = gap_threshold);
+        attrs with the Knight parameters of the first seed (``knight_*``) and
+        ``valid_from`` (latest over seeds).
+
+    Raises
+    ------
+    SceneError
+        When d <= 1 for some seed (Eq. (30) is then undefined; see
+        :func:`knight_parameters`).
+    """
+    rho0, times = _check_args(scene, rho0, times, "asymptotic")
+    n = rho0.shape[0]
+    seeds = list(range(n)) if seeds is None else list(seeds)
+    base = np.zeros(n) if t_start is None else np.asarray(t_start, dtype=np.float64)
+    a0, B, _ = initial_bulk_density(rho0, scene.interface_threshold)
+    law, k = scene.mobility, scene.meanfield_prefactor
+    rho = np.empty((n, times.size))
+    t_origin = np.empty(n) if scene.origin == "gap" else None
+    params = []
+    valid_from = np.zeros(n)
+    for j in range(n):
+        start = a0[j]
+        if t_origin is not None:
+            thr = scene.gap_threshold
+            if a0[j] >= thr:
+                raise SolverFailure(
+                    f"asymptotic, seed {seeds[j]}: the bulk density a(0) = {a0[j]:.6g} is "
+                    f"already >= gap_threshold = {thr}: the gap never rises through it",
+                    seed=seeds[j], time=float(base[j]),
+                )
+            shift = float(meanfield_time(thr, a0[j], B[j], scene.D, scene.gamma, law, k))
+            if shift > scene.origin_max:
+                raise SolverFailure(
+                    f"asymptotic, seed {seeds[j]}: a(t) reaches gap_threshold = {thr} at "
+                    f"t = {shift:.6g}, beyond origin_max = {scene.origin_max:g}",
+                    seed=seeds[j], time=float(base[j]),
+                )
+            t_origin[j] = base[j] + shift
+            start = thr
+        try:
+            p = knight_parameters(start, B[j], scene.D, scene.gamma, law, k)
+        except SceneError as exc:
+            raise SceneError(f"asymptotic, seed {seeds[j]}: {exc}") from None
+        params.append(p)
+        r = p["rho_inf"] - p["delta_rho_inf"] / (1.0 + p["G"] * np.log1p(times / p["tau"]))
+        bad = ~(r > 0.0)
+        rho[j] = np.where(bad, np.nan, r)
+        # Eq. (30) > 0  <=>  1 + G ln(1 + t / tau) > delta_rho_inf
+        need = (p["delta_rho_inf"] - 1.0) / p["G"]
+        valid_from[j] = 0.0 if need <= 0 else p["tau"] * math.expm1(need)
+    density, H, b, g = block_observables(rho, B[:, None])
+    if progress is not None and times[-1] > 0:
+        progress(float(times[-1]))
+    t_last = (t_origin if t_origin is not None else base) + times[-1]
+    p0 = params[0]
+    attrs = {
+        "method": "Eq. (30) of Peng & Ohta with c (Eq. (24)) and d (Eq. (28))",
+        "meanfield_prefactor": float(k),
+        "valid_from": float(valid_from.max()),
+    }
+    for key in ("rho_inf", "delta_rho_inf", "G", "tau", "c", "d"):
+        attrs[f"knight_{key}"] = float(p0[key])
+    return SolverResult(
+        time=times.copy(),
+        density=density,
+        H=H,
+        interface=b,
+        gap=g,
+        mass=B,
+        rho_last=None,
+        t_last=np.asarray(t_last, dtype=np.float64),
+        t_origin=t_origin,
+        attrs=attrs,
+        extra={"knight": params, "valid_from": valid_from},
+    )

@@ -1,0 +1,294 @@
+"""The mean-field equation Eq. (23) for the bulk density a(t) (``solver = "meanfield"``).
+
+Section IV of the paper postulates a uniform block rho(z, t) = a(t) Theta(b(t) - z)
+(Eqs. (14), (21)) holding the mass B = a b (Eq. (22)); the interface condition
+Eq. (20) then gives Eq. (23),
+
+.. math:: B \\dot a = k D a^2 m\\!\\left(\\frac{a}{1-a}\\right),
+
+with the mobility m of the scene (Eq. (5): m(alpha) = exp(-alpha / gamma); or the
+Fermi law of the Discussion) and the prefactor k = ``scene.meanfield_prefactor``
+(the paper's interface argument gives k = 1, a balance of dH/dt for the block gives
+k = 2; the validation suite decides).
+
+Exact solution. With u = a / (1 - a) (so that a = u / (1 + u), da = du / (1 + u)^2),
+Eq. (23) separates into dt = B / (k D) du / (u^2 m(u)), hence
+
+.. math:: t(a) = \\frac{B}{k D} \\left[\\Phi(u) - \\Phi(u_0)\\right]
+
+with an antiderivative Phi of 1 / (u^2 m(u)) (the integral Eq. (27) before its
+asymptotic expansion):
+
+- exponential: Phi(u) = Ei(u / gamma) / gamma - exp(u / gamma) / u,
+- Fermi (1/m = 1 + exp((u - 1) / gamma)): Phi(u) = -1/u + exp(-1/gamma) Phi_exp(u),
+
+where Ei is the exponential integral (:func:`scipy.special.expi`). Phi is increasing
+for u > 0, and a(t) is obtained by bisection of Phi(u) = Phi(u_0) + k D t / B to
+machine precision.
+
+Mapping onto the lattice observables (the block of density a and height b = B / a):
+``density`` = a (since H = a b^2 / 2 = B^2 / (2 a) in the continuum, the paper's
+normalisation B^2 / (2 H) of Eq. (12) gives exactly a), ``H`` = B^2 / (2 a),
+``interface`` = ceil(B / a) (the top-most lattice site the block reaches), ``gap`` = a
+(the jump from the block to the empty sites above). There is no profile:
+``rho_last`` is None and ``profiles = true`` is rejected by the scene.
+
+Initial value: a(0) = B / b(0), the mean density of the occupied part of the initial
+profile, with b(0) its interface (top-most site with rho > ``interface_threshold``).
+With origin = "gap" the clock starts when the mean-field gap a(t) reaches
+``gap_threshold`` (t_origin = t(a = gap_threshold), exact).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import expi
+
+from .._validate import SceneError
+from ..observables import interface
+from .base import SolverFailure, SolverResult
+
+__all__ = [
+    "solve_meanfield",
+    "meanfield_density",
+    "meanfield_time",
+    "phi",
+    "initial_bulk_density",
+    "block_observables",
+]
+
+
+def phi(u, gamma, law="exponential"):
+    """Antiderivative Phi(u) of 1 / (u^2 m(u)) used by Eq. (23) / Eq. (27).
+
+    Parameters
+    ----------
+    u : array_like
+        u = a / (1 - a) > 0.
+    gamma : float
+        Tapping parameter.
+    law : {"exponential", "fermi"}
+        Mobility law.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    x = u / gamma
+    with np.errstate(over="ignore"):
+        p_exp = expi(x) / gamma - np.exp(x) / u
+    if law == "exponential":
+        return p_exp
+    if law == "fermi":
+        return -1.0 / u + math.exp(-1.0 / gamma) * p_exp
+    raise ValueError(f"mobility = {law!r} is not 'exponential' or 'fermi'")
+
+
+def meanfield_time(a, a0, B, D, gamma, law="exponential", k=1.0):
+    """Time at which the solution of Eq. (23) from a(0) = a0 reaches ``a`` (closed form).
+
+    ``t = B / (k D) [Phi(a / (1 - a)) - Phi(a0 / (1 - a0))]``, see :func:`phi`.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    u = a / (1.0 - a)
+    u0 = a0 / (1.0 - a0)
+    return B / (k * D) * (phi(u, gamma, law) - phi(u0, gamma, law))
+
+
+def meanfield_density(t, a0, B, D, gamma, law="exponential", k=1.0):
+    """Bulk density a(t) solving Eq. (23), B da/dt = k D a^2 m(a / (1 - a)), a(0) = a0.
+
+    Parameters
+    ----------
+    t : array_like
+        Times >= 0 since a(0) = a0.
+    a0 : float
+        Initial bulk density, 0 < a0 <= 1 (a0 = 1 is the packed, stationary block).
+    B : float
+        Mass of the block (> 0).
+    D, gamma : float
+        Model parameters.
+    law : {"exponential", "fermi"}
+        Mobility law.
+    k : float
+        Prefactor of Eq. (23) (the paper has k = 1).
+
+    Returns
+    -------
+    ndarray
+        a(t), from inverting the closed-form t(a) of :func:`meanfield_time` by bisection
+        in u = a / (1 - a) to a relative width of 4 ulp.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    if not 0.0 < a0 <= 1.0:
+        raise SceneError(f"a0 = {a0!r} is out of range: allowed (0, 1]")
+    if np.any(t < 0) or not np.all(np.isfinite(t)):
+        raise SceneError("meanfield times must be finite and >= 0")
+    if a0 == 1.0:
+        return np.ones_like(t)
+    scalar = t.ndim == 0
+    t = np.atleast_1d(t)
+    u0 = a0 / (1.0 - a0)
+    target = phi(u0, gamma, law) + (k * D / B) * t
+    lo = np.full(t.shape, u0)
+    hi = np.full(t.shape, u0 + 1.0)
+    grow = phi(hi, gamma, law) < target
+    for _ in range(2000):
+        if not grow.any():
+            break
+        hi = np.where(grow, u0 + 2.0 * (hi - u0), hi)
+        grow = phi(hi, gamma, law) < target
+    if grow.any():
+        raise SolverFailure(f"meanfield: could not bracket a(t) for t = {t[grow][0]!r}")
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        below = phi(mid, gamma, law) < target
+        lo = np.where(below, mid, lo)
+        hi = np.where(below, hi, mid)
+        if np.all(hi - lo <= 4 * np.finfo(np.float64).eps * hi):
+            break
+    u = np.where(t == 0.0, u0, 0.5 * (lo + hi))
+    a = u / (1.0 + u)
+    return a[0] if scalar else a
+
+
+def initial_bulk_density(rho0, threshold):
+    """a(0) = B / b(0) per profile: mean density of the occupied sites 1..b(0).
+
+    Parameters
+    ----------
+    rho0 : ndarray, shape (n, L)
+    threshold : float
+        Interface threshold (``scene.interface_threshold``).
+
+    Returns
+    -------
+    a0, B, b0 : ndarrays, shape (n,)
+    """
+    rho0 = np.asarray(rho0, dtype=np.float64)
+    B = rho0.sum(axis=-1)
+    b0 = interface(rho0, threshold)
+    if np.any(b0 == 0) or np.any(B <= 0):
+        j = int(np.flatnonzero((b0 == 0) | (B <= 0))[0])
+        raise SceneError(
+            f"initial profile {j} is empty (mass B = {B[j]!r}): the mean-field block needs "
+            "B > 0"
+        )
+    a0 = np.minimum(B / b0, 1.0)
+    return a0, B, b0
+
+
+def block_observables(a, B):
+    """Lattice observables of the uniform block of density ``a`` and mass ``B``.
+
+    Returns ``density = a``, ``H = B^2 / (2 a)``, ``interface = ceil(B / a)`` (int64,
+    0 where a is not finite) and ``gap = a``; see the module docstring.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    B = np.asarray(B, dtype=np.float64)
+    ok = np.isfinite(a) & (a > 0)
+    safe = np.where(ok, a, 1.0)
+    H = np.where(ok, B**2 / (2.0 * safe), np.nan)
+    ratio = B / safe
+    # guard against B / a = 17.000000000000004 for an exact block of 17 sites
+    b = np.ceil(ratio - 1e-9 * np.maximum(ratio, 1.0))
+    b = np.where(ok, b, 0).astype(np.int64)
+    return np.where(ok, a, np.nan), H, b, np.where(ok, a, np.nan)
+
+
+def _check_args(scene, rho0, times, name):
+    rho0 = np.asarray(rho0, dtype=np.float64)
+    if rho0.ndim != 2 or rho0.shape[1] != scene.L:
+        raise SceneError(f"rho0 has shape {rho0.shape}: expected (n_seeds, {scene.L})")
+    if scene.profiles:
+        raise SceneError(
+            f"profiles = true with solver = {name!r}: that solver has no profiles rho(z); "
+            "use solver = 'map' or 'ode'"
+        )
+    times = np.asarray(times, dtype=np.float64)
+    if times.ndim != 1 or times.size == 0 or times[0] < 0 or np.any(np.diff(times) < 0):
+        raise SceneError(f"times must be a non-empty, sorted array of times >= 0 (got {times!r})")
+    return rho0, times
+
+
+def solve_meanfield(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
+    """Solve the mean-field equation Eq. (23) for every seed at ``times``.
+
+    Parameters
+    ----------
+    scene : Scene
+        Uses ``D, gamma, mobility, meanfield_prefactor, origin, gap_threshold,
+        interface_threshold, origin_max``.
+    rho0 : ndarray, shape (n, L)
+        Initial profiles: they fix B and a(0) = B / b(0) (:func:`initial_bulk_density`).
+    times : ndarray
+        Output times relative to the origin (sorted, >= 0).
+    progress : callable, optional
+        ``progress(dt)`` with the model time covered (called once, with ``times[-1]``).
+    seeds : list of int, optional
+        Seed labels, for messages.
+    t_start : ndarray, shape (n,), optional
+        Absolute model time of ``rho0``; default 0.
+
+    Returns
+    -------
+    SolverResult
+        density = a(t), H = B^2 / (2 a), interface = ceil(B / a), gap = a;
+        ``rho_last`` None; ``t_origin`` with origin = "gap" (the exact time at which
+        a(t) = gap_threshold).
+
+    Raises
+    ------
+    SolverFailure
+        origin = "gap" when a(0) >= gap_threshold (a(t) only increases, so it never
+        rises through the threshold) or when the crossing is later than ``origin_max``.
+    """
+    rho0, times = _check_args(scene, rho0, times, "meanfield")
+    n = rho0.shape[0]
+    seeds = list(range(n)) if seeds is None else list(seeds)
+    base = np.zeros(n) if t_start is None else np.asarray(t_start, dtype=np.float64)
+    a0, B, _ = initial_bulk_density(rho0, scene.interface_threshold)
+    law, k = scene.mobility, scene.meanfield_prefactor
+    T = times.size
+    a = np.empty((n, T))
+    t_origin = np.empty(n) if scene.origin == "gap" else None
+    for j in range(n):
+        shift = 0.0
+        if t_origin is not None:
+            thr = scene.gap_threshold
+            if a0[j] >= thr:
+                raise SolverFailure(
+                    f"meanfield, seed {seeds[j]}: the bulk density a(0) = {a0[j]:.6g} is "
+                    f"already >= gap_threshold = {thr}; the mean-field gap a(t) only "
+                    "increases, so it never rises through the threshold",
+                    seed=seeds[j], time=float(base[j]),
+                )
+            shift = float(meanfield_time(thr, a0[j], B[j], scene.D, scene.gamma, law, k))
+            if shift > scene.origin_max:
+                raise SolverFailure(
+                    f"meanfield, seed {seeds[j]}: a(t) reaches gap_threshold = {thr} at "
+                    f"t = {shift:.6g}, beyond origin_max = {scene.origin_max:g}",
+                    seed=seeds[j], time=float(base[j]),
+                )
+            t_origin[j] = base[j] + shift
+        a[j] = meanfield_density(shift + times, a0[j], B[j], scene.D, scene.gamma, law, k)
+    density, H, b, g = block_observables(a, B[:, None])
+    if progress is not None and times[-1] > 0:
+        progress(float(times[-1]))
+    t_last = (t_origin if t_origin is not None else base) + times[-1]
+    return SolverResult(
+        time=times.copy(),
+        density=density,
+        H=H,
+        interface=b,
+        gap=g,
+        mass=B,
+        rho_last=None,
+        t_last=np.asarray(t_last, dtype=np.float64),
+        t_origin=t_origin,
+        attrs={
+            "method": "closed form of Eq. (23) with scipy.special.expi, inverted by bisection",
+            "meanfield_prefactor": float(k),
+            "a0_mean": float(np.mean(a0)),
+        },
+        extra={"a0": a0},
+    )

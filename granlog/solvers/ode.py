@@ -1,0 +1,333 @@
+"""Driver of the lattice equation Eq. (9) in continuous time (``solver = "ode"``).
+
+Eq. (9), d rho(z)/dt = D (F(z+1) - F(z)), is integrated for each seed by the compiled
+RODAS4 Rosenbrock integrator of :mod:`granlog.kernels.ode` (stiffly accurate, L-stable,
+order 4 with an embedded order-3 error estimate) with the analytic tridiagonal
+Jacobian and a pivoted O(L) tridiagonal LU. The step size is controlled by ``rtol`` and
+``atol`` and each output time is landed on exactly: no work is spent at times nobody
+asked for, and there is no interpolation error at the outputs. Python runs once per
+output time and seed, never per step.
+
+See ``docs/solvers.md`` for the measured work-precision data and limits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._validate import SceneError
+from ..kernels import ode as K
+from ..observables import center_of_mass, gap, interface, mean_density
+from .base import SolverFailure, SolverResult
+
+__all__ = ["solve_ode", "OdeIntegrator", "METHOD", "MASS_TOL", "MAX_STEPS"]
+
+#: Short description stored in the dataset attrs.
+METHOD = (
+    "RODAS4 Rosenbrock (Hairer & Wanner), analytic tridiagonal Jacobian, pivoted "
+    "tridiagonal LU, steps landing on the output times"
+)
+#: Largest relative drift of the mass B tolerated before the run is declared failed.
+MASS_TOL = 1e-10
+#: Largest number of attempted steps for one seed.
+MAX_STEPS = 20_000_000
+#: During the search of the gap origin the step is at most max(ORIGIN_HMAX / D,
+#: ORIGIN_HREL * t), so that a short excursion of the gap above the threshold is not
+#: stepped over (the map looks at every unit step).
+ORIGIN_HMAX = 1.0
+ORIGIN_HREL = 1e-3
+#: Relative accuracy of the bisection that locates the gap origin.
+ORIGIN_TOL = 1e-10
+
+
+class OdeIntegrator:
+    """State and scratch of one RODAS4 integration of Eq. (9) (one seed).
+
+    Parameters
+    ----------
+    y0 : ndarray, shape (L,)
+        Initial densities (copied).
+    D, gamma : float
+        Model parameters.
+    mobility : {"exponential", "fermi"}
+        Mobility law.
+    rtol, atol : float
+        Error tolerances of the step-size control.
+    t0 : float
+        Model time of ``y0``.
+
+    Attributes
+    ----------
+    y : ndarray
+        Current state (updated in place).
+    t : float
+        Current model time.
+    stats : ndarray of int64
+        Counters, named by :data:`granlog.kernels.ode.STAT_NAMES`.
+    """
+
+    def __init__(self, y0, D, gamma, mobility, rtol, atol, t0=0.0):
+        self.y = np.array(y0, dtype=np.float64, copy=True)
+        L = self.y.shape[0]
+        self.D = float(D)
+        self.gamma = float(gamma)
+        self.law = K.LAW_CODES[mobility]
+        self.rtol = float(rtol)
+        self.atol = float(atol)
+        self.t = float(t0)
+        self.h = 1e-3 / self.D
+        self.jac = np.zeros((4, L))
+        self.work = np.zeros((K.N_WORK, L + 1))
+        self.ipiv = np.zeros(L, dtype=np.int64)
+        self.ynew = np.zeros(L)
+        self.stats = np.zeros(K.N_STATS, dtype=np.int64)
+        self.ctrl = np.zeros(3)
+
+    def _call(self, t_end, hmax, watch_gap=False, gap_threshold=1.0, threshold=0.0):
+        attempted = int(self.stats[0] + self.stats[1])
+        budget = max(MAX_STEPS - attempted, 1)
+        status, t, h = K.advance(
+            self.y, self.t, float(t_end), self.h, float(hmax), self.D, self.gamma, self.law,
+            self.rtol, self.atol, budget, self.jac, self.work, self.ipiv, self.ynew,
+            self.stats, self.ctrl, watch_gap, float(gap_threshold), float(threshold),
+        )
+        return int(status), float(t), float(h)
+
+    def _fail(self, status, t, h, what):
+        y = self.y
+        b = int(interface(y))
+        raise SolverFailure(
+            f"{what}: RODAS4 stopped at t = {t!r} ({K.STATUS.get(status, status)}; last "
+            f"step size h = {h:.3g}, rtol = {self.rtol:g}, atol = {self.atol:g}; "
+            f"{int(self.stats[0])} steps, {int(self.stats[1])} rejected, "
+            f"{int(self.stats[5])} singular, {int(self.stats[6])} non-finite, "
+            f"{int(self.stats[7])} out of [0, 1]; state: min rho = {y.min():.3g}, "
+            f"max rho = {y.max():.6g}, interface b = {b})",
+            time=t,
+        )
+
+    def advance_to(self, t_end, what="ode"):
+        """Integrate to ``t_end`` exactly; raise :class:`SolverFailure` if it cannot."""
+        if t_end <= self.t:
+            return
+        status, t, h = self._call(t_end, math.inf)
+        if status != 0:
+            self.t = t
+            self._fail(status, t, h, what)
+        self.t, self.h = float(t_end), h
+
+    def find_gap_origin(self, gap_threshold, threshold, t_limit, what="ode"):
+        """Integrate until the interface gap first rises through ``gap_threshold``.
+
+        The gap is rho(b) - rho(b+1) at the interface b, the top-most site with
+        rho > ``threshold``. Accepted steps are watched for gap(t_n) < thr <= gap(t_n+1)
+        (steps capped at max(ORIGIN_HMAX / D, ORIGIN_HREL t)); the crossing is then
+        located by bisection on the step size of steps re-taken from the last accepted
+        state, to ORIGIN_TOL relative. The state is left at the located time.
+
+        Returns
+        -------
+        float
+            The absolute model time of the origin.
+        """
+        t_limit = float(t_limit)
+        while True:
+            hmax = max(ORIGIN_HMAX / self.D, ORIGIN_HREL * self.t)
+            t_end = min(t_limit, self.t + 50.0 * hmax)
+            status, t, h = self._call(t_end, hmax, True, gap_threshold, threshold)
+            if status == 3:
+                self.t = t
+                return self._bisect_origin(h, gap_threshold, threshold)
+            if status != 0:
+                self.t = t
+                self._fail(status, t, h, what + " (gap origin search)")
+            self.t, self.h = t, h
+            if self.t >= t_limit:
+                raise SolverFailure(
+                    f"{what}: the interface gap did not rise to gap_threshold = "
+                    f"{gap_threshold} within origin_max = {t_limit:g}; lower gap_threshold "
+                    "or raise origin_max",
+                    time=self.t,
+                )
+
+    def _bisect_origin(self, h_cross, thr, threshold):
+        lo, hi = 0.0, h_cross
+        y_hi = self._trial(hi)
+        tol = ORIGIN_TOL * max(1.0, self.t)
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            ym = self._trial(mid)
+            b = int(interface(ym, threshold))
+            g = float(gap(ym, b))
+            if g >= thr:
+                hi, y_hi = mid, ym
+            else:
+                lo = mid
+        self.y[:] = y_hi
+        self.t = self.t + hi
+        self.h = h_cross
+        return self.t
+
+    def _trial(self, h):
+        """One RODAS4 step of size ``h`` from the current state (state unchanged)."""
+        y = self.y.copy()
+        t_end = self.t + h
+        ctrl = self.ctrl.copy()
+        stats = self.stats.copy()
+        status, t, _ = K.advance(
+            y, self.t, t_end, h, h, self.D, self.gamma, self.law, self.rtol, self.atol,
+            1000, self.jac, self.work, self.ipiv, self.ynew, stats, ctrl, False, 1.0, 0.0,
+        )
+        if status != 0:
+            self._fail(status, t, h, "ode (gap origin bisection)")
+        return y
+
+
+def _check_times(times, t_base, seed):
+    """Absolute output times must be distinct in float64 and steppable."""
+    ta = t_base + times
+    if ta.size > 1:
+        d = np.diff(ta)
+        bad = np.flatnonzero(d <= 16 * np.finfo(np.float64).eps * np.abs(ta[1:]))
+        if bad.size:
+            k = int(bad[0])
+            raise SceneError(
+                f"times: output times {times[k]!r} and {times[k + 1]!r} (absolute "
+                f"{ta[k]!r}, {ta[k + 1]!r} for seed {seed}) are closer than float64 "
+                "can resolve at that time: allowed spacing > 16 ulp of the time"
+            )
+    return ta
+
+
+def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
+    """Integrate the lattice equation Eq. (9) for every seed; observables at ``times``.
+
+    Parameters
+    ----------
+    scene : Scene
+        Uses ``D, gamma, mobility, rtol, atol, origin, gap_threshold,
+        interface_threshold, origin_max, profiles``.
+    rho0 : ndarray, shape (n, L)
+        Initial profiles (copied).
+    times : ndarray, shape (T,)
+        Output times relative to the origin, non-decreasing, >= 0.
+    progress : callable, optional
+        ``progress(dt)`` is called with the model time advanced (divided by the number
+        of seeds, which run one after the other), so that the total is ``times[-1]``.
+    seeds : list of int, optional
+        Seed labels, for messages.
+    t_start : ndarray, shape (n,), optional
+        Absolute model time of ``rho0`` (continuing an archive); default 0.
+
+    Returns
+    -------
+    SolverResult
+        ``density = B^2 / (2 H)`` (Eq. (12)), H, interface, gap at every output time,
+        ``rho_last``/``t_last`` at the last one; ``t_origin`` when origin = "gap",
+        located by bisection of re-taken RODAS4 steps to 1e-10 relative (see
+        :meth:`OdeIntegrator.find_gap_origin`); attrs with the step statistics summed
+        over seeds.
+
+    Raises
+    ------
+    SolverFailure
+        When the integrator cannot go on (step-size collapse, too many steps), when the
+        gap origin is not reached within ``origin_max``, or when the mass drifts by more
+        than ``MASS_TOL`` relative; the message gives the time reached and the
+        diagnosis.
+    SceneError
+        When output times cannot be resolved in float64 or ``rho0`` is malformed.
+
+    Notes
+    -----
+    Positivity and rho <= 1 (see :mod:`granlog.kernels.ode`): the guarded flux is 0
+    where rho(z) <= 0 or 1 - rho(z-1) <= 0; a step leaving [-max(1e-9, atol),
+    1 + max(1e-9, atol)] is rejected; smaller excursions are moved to the neighbouring
+    site after the step, which conserves the mass. RODAS4 conserves the mass exactly
+    (every column of the Jacobian sums to zero), so B drifts only by round-off.
+    """
+    rho0 = np.asarray(rho0, dtype=np.float64)
+    if rho0.ndim != 2 or rho0.shape[1] != scene.L:
+        raise SceneError(f"rho0 has shape {rho0.shape}: expected (n_seeds, {scene.L})")
+    if not np.all(np.isfinite(rho0)) or rho0.min() < 0 or rho0.max() > 1:
+        raise SceneError("rho0 holds densities outside [0, 1] or non-finite values")
+    times = np.asarray(times, dtype=np.float64)
+    if times.ndim != 1 or times.size == 0 or times[0] < 0 or np.any(np.diff(times) < 0):
+        raise SceneError(f"times must be a non-empty, sorted array of times >= 0 (got {times!r})")
+    n, L = rho0.shape
+    T = times.size
+    seeds = list(range(n)) if seeds is None else list(seeds)
+    base = np.zeros(n) if t_start is None else np.asarray(t_start, dtype=np.float64)
+    B = rho0.sum(axis=1)
+
+    H = np.empty((n, T))
+    iface = np.empty((n, T), dtype=np.int64)
+    gp = np.empty((n, T))
+    prof = np.empty((n, T, L)) if scene.profiles else None
+    rho_last = np.empty((n, L))
+    t_last = np.empty(n)
+    t_origin = np.empty(n) if scene.origin == "gap" else None
+    stats = np.zeros((n, K.N_STATS), dtype=np.int64)
+    drift = np.zeros(n)
+
+    for j in range(n):
+        what = f"ode, seed {seeds[j]}"
+        it = OdeIntegrator(rho0[j], scene.D, scene.gamma, scene.mobility, scene.rtol,
+                           scene.atol, t0=base[j])
+        t0 = float(base[j])
+        if t_origin is not None:
+            t0 = it.find_gap_origin(scene.gap_threshold, scene.interface_threshold,
+                                    base[j] + scene.origin_max, what=what)
+            t_origin[j] = t0
+        ta = _check_times(times, t0, seeds[j])
+        prev = 0.0
+        for k in range(T):
+            it.advance_to(ta[k], what=what)
+            y = it.y
+            H[j, k] = center_of_mass(y)
+            b = interface(y, scene.interface_threshold)
+            iface[j, k] = b
+            gp[j, k] = gap(y, b)
+            if prof is not None:
+                prof[j, k] = y
+            if progress is not None and times[k] > prev:
+                progress((times[k] - prev) / n)
+                prev = times[k]
+        mass_now = float(np.sum(it.y))
+        drift[j] = abs(mass_now - B[j]) / max(B[j], 1e-300)
+        if drift[j] > MASS_TOL:
+            raise SolverFailure(
+                f"{what}: the mass drifted by {drift[j]:.3g} relative (B = {B[j]!r} -> "
+                f"{mass_now!r}) by t = {it.t!r}, above the tolerance {MASS_TOL:g}",
+                seed=seeds[j], time=it.t,
+            )
+        rho_last[j] = it.y
+        t_last[j] = ta[-1]
+        stats[j] = it.stats
+
+    tot = stats.sum(axis=0)
+    attrs = {"method": METHOD, "rtol": float(scene.rtol), "atol": float(scene.atol),
+             "max_mass_drift": float(drift.max())}
+    for name, v in zip(K.STAT_NAMES, tot, strict=True):
+        attrs[name] = int(v)
+    if t_origin is not None:
+        attrs["t_origin_method"] = (
+            "bisection of re-taken RODAS4 steps from the last accepted state, "
+            f"relative accuracy {ORIGIN_TOL:g}"
+        )
+    return SolverResult(
+        time=times.copy(),
+        density=mean_density(B[:, None], H),
+        H=H,
+        interface=iface,
+        gap=gp,
+        mass=B,
+        rho_last=rho_last,
+        t_last=t_last,
+        rho=prof,
+        t_origin=t_origin,
+        attrs=attrs,
+        extra={"steps": stats[:, 0].copy(), "rejected": stats[:, 1].copy()},
+    )
