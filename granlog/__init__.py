@@ -10,6 +10,7 @@ __version__ = "0.1.0"
 from ._validate import SceneError
 from .archive import ArchiveError, open_archive, to_netcdf
 from .fit import FitError, ensemble_summary, fit_knight, fit_profile
+from .fit.compare import compare_laws
 from .mobility import flux, mobility, stability_bound
 from .run import run
 from .scene import Scene
@@ -33,4 +34,5 @@ __all__ = [
     "fit_profile",
     "ensemble_summary",
     "FitError",
+    "compare_laws",
 ]
