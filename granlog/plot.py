@@ -122,7 +122,7 @@ def plot_profiles(ds, *, seed=None, times=None, path=None):
     return _save(fig, path)
 
 
-def plot_density(ds, fits=None, *, seed=None, path=None, times=None):
+def plot_density(ds, fits=None, *, seed=None, path=None, times=None, reference=None):
     """Fig. 2: rho(t) since the origin, log time axis, with the fitted Eq. (1).
 
     Parameters
@@ -137,6 +137,9 @@ def plot_density(ds, fits=None, *, seed=None, path=None, times=None):
     times : sequence of float, optional
         Output times drawn as points (default: all).
     path : str or Path, optional
+    reference : dict, optional
+        Parameters of Eq. (1) drawn as a dashed reference curve (e.g. the paper's fit),
+        with an optional ``"label"`` entry.
 
     Returns
     -------
@@ -176,6 +179,10 @@ def plot_density(ds, fits=None, *, seed=None, path=None, times=None):
     else:
         ax.text(0.02, 0.9, f"fit failed: {f['message'].item()}", transform=ax.transAxes,
                 fontsize=7, color="C3")
+    if reference is not None:
+        ref = dict(reference)
+        label = ref.pop("label", "reference")
+        ax.plot(tt, knight(tt, **ref), "--", color="C0", lw=1.0, label=label)
     rax.axhline(0.0, color="0.5", lw=0.5)
     ax.set_xscale("log")
     ax.set_ylabel(r"$\rho(t)$")
@@ -187,7 +194,7 @@ def plot_density(ds, fits=None, *, seed=None, path=None, times=None):
     return _save(fig, path)
 
 
-def plot_profile_fits(ds, fits=None, *, seed=None, times=None, path=None):
+def plot_profile_fits(ds, fits=None, *, seed=None, times=None, path=None, reference=None):
     """Fig. 3: particle-phase profiles with the fitted Eq. (13).
 
     Data points are drawn for z <= b (the void phase is not plotted); filled points
@@ -204,6 +211,9 @@ def plot_profile_fits(ds, fits=None, *, seed=None, times=None, path=None):
     seed : int, optional
     times : sequence of float, optional
     path : str or Path, optional
+    reference : dict, optional
+        ``{time: {"rho_1": ..., "s": ..., "beta": ...}}`` drawn as dashed curves (e.g.
+        the paper's fits), times as in the run's ``time`` coordinate.
 
     Returns
     -------
@@ -238,7 +248,12 @@ def plot_profile_fits(ds, fits=None, *, seed=None, times=None, path=None):
         if bool(f["success"]):
             v = dict(zip([str(p) for p in f["param"].values], f["value"].values, strict=True))
             zz = np.linspace(1, b, 400)
-            ax.plot(zz, profile_law(zz, **v), "-", lw=1, color="k")
+            ax.plot(zz, profile_law(zz, **v), "-", lw=1, color="k",
+                    label="Eq. (13), this fit" if k == 0 else None)
+        if reference is not None and float(t) in reference:
+            zz = np.linspace(1, b, 400)
+            ax.plot(zz, profile_law(zz, **reference[float(t)]), "--", lw=1, color="C3",
+                    label="Eq. (13), paper's parameters" if k == 0 else None)
             ax.text(0.02, 0.04 + 0.06 * k, f"t = {t + t0:g}: ρ1 = {v['rho_1']:.6g}, "
                     f"s = {v['s']:.5g}, β = {v['beta']:.5g}", transform=ax.transAxes,
                     fontsize=7, color=color)

@@ -1,4 +1,9 @@
-"""``granlog paper -o DIR``: the paper reproduction (the main job of ``make demo``)."""
+"""``granlog paper -o DIR``: the paper reproduction (the main job of ``make demo``).
+
+Simulates the settings of the paper's Figs. 1-3, archives the runs, fits Eq. (1) and
+Eq. (13) per seed, draws the three figures and writes ``DIR/report.md`` with the
+fitted parameters next to the published ones (see :mod:`granlog.paper`).
+"""
 
 from __future__ import annotations
 
@@ -8,23 +13,25 @@ HELP = "reproduce the paper's Figs. 1-3: simulate, archive, fit, plot, report"
 def add_arguments(p):
     p.add_argument("-o", "--output", default="demo-out", help="output folder")
     p.add_argument("--seeds", type=int, default=4, help="seeds per setting (default 4)")
-    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    p.add_argument("--quick", action="store_true",
+                   help="small lattice and short runs (seconds; the pipeline, not the "
+                        "paper's numbers)")
+    p.add_argument("--no-progress", action="store_true", help="hide progress output")
 
 
 def main(args):
-    from pathlib import Path
+    from .._validate import SceneError
+    from ..paper import reproduce_paper
 
-    from .. import Scene, run, to_netcdf
-
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    from importlib.resources import files
-
-    scene = Scene.from_toml(str(files("granlog") / "scenes" / "paper_fig2.toml"))
-    scene = scene.replace(seeds=args.seeds)
-    ds = run(scene, progress=not args.no_progress)
-    to_netcdf(ds, out / "RUN.nc")
-    d = ds["density"]
-    print(f"wrote {out / 'RUN.nc'}: density {float(d[:, 0].mean()):.4f} at the gap origin, "
-          f"{float(d[:, -1].mean()):.4f} at t = {float(ds.time[-1]):g}")
+    if args.seeds < 1:
+        raise SceneError(f"--seeds {args.seeds}: need at least 1")
+    res = reproduce_paper(args.output, quick=args.quick, seeds=args.seeds,
+                          progress=not args.no_progress)
+    ks = res["knight_summary"]
+    print(f"granlog paper: {res['seconds']:.0f} s; Eq. (1), mean over "
+          f"{int(ks['n_fits'])} seeds:")
+    for k, p in enumerate(ks["param"].values):
+        print(f"  {str(p):14s} {float(ks['mean_value'][k]):.6g} "
+              f"± {float(ks['sem_value'][k]):.2g}")
+    print(f"report: {res['paths']['report']}")
     return 0

@@ -77,6 +77,7 @@ def fit_relaxation(ds, law="knight", t_min=None, t_max=None, *, errors="coerce",
         "t_min_requested": "none" if t_min is None else float(t_min),
         "t_max_requested": "none" if t_max is None else float(t_max),
         "n_times": int(keep.sum()),
+        "fit_times": np.asarray(sel, dtype=np.float64),
         "variable": variable,
     }
     out.attrs = fit_attrs(law, ds, model, window)

@@ -95,7 +95,8 @@ def summary_table(summary, *, fmt="text"):
             s = float(summary["sem_value"].isel(idx))
             row["mean ± sem"] = format_value(m, s)
             row["std"] = f"{float(summary['std_value'].isel(idx)):.3g}"
-            row["n"] = f"{int(summary['n_success'].isel({d: i for d, i in idx.items() if d != 'param'}))}/{int(summary['n_fits'])}"
+            n_ok = int(summary["n_success"].isel({d: i for d, i in idx.items() if d != "param"}))
+            row["n"] = f"{n_ok}/{int(summary['n_fits'])}"
             if "mean_curve_value" in summary:
                 row["fit of mean ± stderr"] = format_value(
                     float(summary["mean_curve_value"].isel(idx)),

@@ -58,12 +58,13 @@ def mean_curve_fit(fits, run, *, dim="seed"):
     if law.kind == "relaxation":
         var = fits.attrs.get("variable", law.variable)
         avg = run[[var]].mean(dim, keep_attrs=True)
-        t_min, t_max = fits.attrs.get("t_min"), fits.attrs.get("t_max")
-        t_min = None if t_min is None or np.isnan(t_min) else float(t_min)
-        t_max = None if t_max is None or np.isnan(t_max) else float(t_max)
         times = fits.attrs.get("fit_times")
-        if times is not None:
+        if times is not None:  # exactly the times the members were fitted at
             avg = avg.sel(time=np.atleast_1d(times))
+            t_min = t_max = None
+        else:
+            t_min, t_max = (None if v is None or not np.isfinite(v) else float(v)
+                            for v in (fits.attrs.get("t_min"), fits.attrs.get("t_max")))
         return fit_relaxation(avg, law, t_min, t_max, variable=var)
     sub = run[[law.variable, "interface"]] if "interface" in run else run[[law.variable]]
     avg = sub[[law.variable]].mean(dim, keep_attrs=True)

@@ -1,0 +1,352 @@
+"""The paper reproduction: simulate, archive, fit and plot Figs. 1-3, write a report.
+
+:func:`reproduce_paper` runs the two settings of the paper with the map Eq. (10):
+
+* Figs. 1 and 2: L = 1024, gamma = 1, D = 1, uniform initial densities on [0, 1], the
+  clock started per seed when the interface gap first reaches 0.8 (the paper's
+  t = 1136), to t = 1e6 after the origin; profiles kept for Fig. 1.
+* Fig. 3: L = 1024, gamma = 1.8, D = 1, profiles at t = 10240 and t = 102400 counted
+  from the random initial configuration (the caption says "starting from a random
+  initial configuration", so there is no gap origin here).
+
+It fits Eq. (1) per seed to rho(t) and Eq. (13) per seed to the particle-phase
+profiles, writes the archives, three PNG figures in the paper's style and
+``report.md``: the fitted parameters with their errors next to the published ones.
+
+Sampling of Fig. 2. The paper does not say at which times rho(t) was sampled for its
+fit. The run keeps two sets of output times: 60 log-spaced times (for the figure on a
+log time axis) and 101 equally spaced times, every t_max / 100 from the origin. The
+equally spaced set reproduces the published parameters far better (see
+docs/paper.md), so it is the headline fit; the others are shown as the sensitivity
+of the fit to sampling and window.
+"""
+
+from __future__ import annotations
+
+import sys
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "PAPER_FIG2",
+    "PAPER_FIG3",
+    "PAPER_ORIGIN",
+    "PaperSetup",
+    "paper_setup",
+    "reproduce_paper",
+    "knight_variants",
+]
+
+#: Published fit of Fig. 2 (Eq. (1)), L = 1024, gamma = 1, D = 1.
+PAPER_FIG2 = {"rho_inf": 0.989749, "delta_rho_inf": 0.150325, "G": 0.230741, "tau": 806.443}
+#: Published fits of Fig. 3 (Eq. (13)), gamma = 1.8, at t = 10240 and 102400 from the start.
+PAPER_FIG3 = {
+    10240.0: {"rho_1": 0.960768, "s": 5.35083e-4, "beta": 2.15145},
+    102400.0: {"rho_1": 0.967761, "s": 5.99141e-4, "beta": 1.8166},
+}
+#: The origin of the paper's Fig. 1(b): the gap reaches 0.8 at t = 1136.
+PAPER_ORIGIN = 1136.0
+
+
+@dataclass
+class PaperSetup:
+    """The two scenes of the reproduction and how Fig. 2 is sampled."""
+
+    fig2: object
+    fig3: object
+    log_times: np.ndarray
+    linear_times: np.ndarray
+    fig3_times: tuple
+    quick: bool = False
+    reference3: dict = field(default_factory=dict)
+
+
+def paper_setup(*, quick=False, seeds=4):
+    """The scenes of the paper's settings (``quick``: L = 256, short times, for tests).
+
+    Parameters
+    ----------
+    quick : bool
+        Small lattice and short runs (seconds): the same pipeline, not the paper's
+        numbers.
+    seeds : int
+        Seeds per setting.
+
+    Returns
+    -------
+    PaperSetup
+    """
+    from importlib.resources import files
+
+    from .scene import Scene, log_times
+
+    base = files("granlog") / "scenes"
+    fig2 = Scene.from_toml(str(base / "paper_fig2.toml"))
+    fig3 = Scene.from_toml(str(base / "paper_fig3.toml"))
+    if quick:
+        fig2 = fig2.replace(L=256, t_max=2e4, n_times=30)
+        fig3 = fig3.replace(L=256)
+        t3 = (1024.0, 10240.0)
+    else:
+        t3 = (10240.0, 102400.0)
+    lg = log_times(fig2.t_max, fig2.n_times)
+    lin = np.linspace(0.0, fig2.t_max, 101).round()
+    times = np.unique(np.concatenate([lg, lin]))
+    fig2 = fig2.replace(seeds=seeds, times=times.tolist(), profiles=True)
+    fig3 = fig3.replace(seeds=seeds, times=[0.0, *t3], profiles=True)
+    ref3 = {} if quick else dict(PAPER_FIG3)
+    return PaperSetup(fig2=fig2, fig3=fig3, log_times=lg, linear_times=lin, fig3_times=t3,
+                      quick=quick, reference3=ref3)
+
+
+def knight_variants(ds, setup):
+    """Knight fits of one run under several samplings and windows.
+
+    Returns a dict ``label -> (fits, summary)``; the first entry is the headline fit
+    (equally spaced times from the origin to t_max).
+    """
+    from .fit import ensemble_summary, fit_knight
+
+    t_max = float(setup.fig2.t_max)
+    lg = ds.sel(time=setup.log_times)
+    lin = ds.sel(time=setup.linear_times)
+    step = float(setup.linear_times[1] - setup.linear_times[0])
+    variants = {
+        f"equally spaced, every {step:g}, t = 0 .. {t_max:g}": (lin, None, None),
+        f"log-spaced ({lg.sizes['time']} times), t = 0 .. {t_max:g}": (lg, None, None),
+        f"log-spaced, t = {t_max / 1000:g} .. {t_max:g}": (lg, t_max / 1000, None),
+        f"log-spaced, t = 0 .. {t_max / 10:g}": (lg, None, t_max / 10),
+    }
+    out = {}
+    for label, (sub, lo, hi) in variants.items():
+        fits = fit_knight(sub, lo, hi)
+        fits.attrs["sampling"] = label
+        out[label] = (fits, ensemble_summary(fits, sub))
+    return out
+
+
+def _log(msg, t0):
+    print(f"[granlog paper {_time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr,
+          flush=True)
+
+
+def _rel(a, b):
+    return (a - b) / abs(b) if b else np.nan
+
+
+def _fig2_table(fits, summary, ref):
+    from .fit.report import format_value
+
+    v0 = fits.isel(seed=0)
+    lines = [
+        f"| parameter | paper | mean ± sem over {int(summary['n_fits'])} seeds | seed std | "
+        "fit of the seed-averaged curve | seed "
+        f"{int(fits['seed'][0])} ± stderr | mean vs paper |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for k, p in enumerate(summary["param"].values):
+        p = str(p)
+        m, s = float(summary["mean_value"][k]), float(summary["sem_value"][k])
+        lines.append(
+            f"| {p} | {ref[p]:.6g} | {format_value(m, s)} | "
+            f"{float(summary['std_value'][k]):.3g} | "
+            f"{format_value(float(summary['mean_curve_value'][k]), float(summary['mean_curve_stderr'][k]))} | "  # noqa: E501
+            f"{format_value(float(v0['value'][k]), float(v0['stderr'][k]))} | "
+            f"{100 * _rel(m, ref[p]):+.2f} % |")
+    return "\n".join(lines)
+
+
+def _variants_table(variants, ref):
+    from .fit.report import format_value
+
+    params = list(ref)
+    lines = ["| sampling and window | " + " | ".join(params) + " | fits ok |",
+             "|---|" + "---|" * (len(params) + 1)]
+    lines.append("| **paper** | " + " | ".join(f"{ref[p]:.6g}" for p in params) + " | |")
+    for label, (fits, summ) in variants.items():
+        cells = [format_value(float(summ["mean_value"].sel(param=p)),
+                              float(summ["sem_value"].sel(param=p))) for p in params]
+        lines.append(f"| {label} | " + " | ".join(cells)
+                     + f" | {int(fits['success'].sum())}/{fits['success'].size} |")
+    return "\n".join(lines)
+
+
+def _fig3_table(fits, summary, ref):
+    from .fit.report import format_value
+
+    lines = [f"| t (from the start) | parameter | paper | mean ± sem over "
+             f"{int(summary['n_fits'])} seeds | seed std | fit of the seed-averaged profile | "
+             "mean vs paper |",
+             "|---|---|---|---|---|---|---|"]
+    for t in fits["time"].values:
+        for p in summary["param"].values:
+            p = str(p)
+            m = float(summary["mean_value"].sel(time=t, param=p))
+            s = float(summary["sem_value"].sel(time=t, param=p))
+            r = ref.get(float(t), {}).get(p)
+            mc = format_value(float(summary["mean_curve_value"].sel(time=t, param=p)),
+                              float(summary["mean_curve_stderr"].sel(time=t, param=p)))
+            paper = "–" if r is None else f"{r:.6g}"
+            diff = "–" if r is None else f"{100 * _rel(m, r):+.2f} %"
+            lines.append(f"| {t:g} | {p} | {paper} | {format_value(m, s)} | "
+                         f"{float(summary['std_value'].sel(time=t, param=p)):.3g} | {mc} | "
+                         f"{diff} |")
+    return "\n".join(lines)
+
+
+def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
+    """Reproduce Figs. 1-3 of the paper: simulate, archive, fit, plot, report.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder (created): ``fig2-run.nc``, ``fig3-run.nc`` (runs),
+        ``fig2-knight.nc`` (Eq. (1), equally spaced times), ``fig2-knight-log.nc``
+        (log-spaced times), ``fig3-profile.nc`` (Eq. (13)), ``fig1-profiles.png``,
+        ``fig2-density.png``, ``fig3-profiles.png``, ``fits.txt`` and ``report.md``.
+    quick : bool
+        Small lattice and short runs (seconds), for tests.
+    seeds : int
+        Seeds per setting (default 4).
+    progress : bool
+        Progress bars for the runs and one line per stage on stderr.
+
+    Returns
+    -------
+    dict
+        ``paths`` (name -> Path), the fit datasets and summaries (``knight``,
+        ``knight_summary``, ``variants``, ``profile``, ``profile_summary``), and
+        ``seconds``.
+    """
+    from . import __version__, fit_profile, run, to_netcdf
+    from .fit import ensemble_summary
+    from .fit.report import text_report
+    from .plot import plot_density, plot_profile_fits, plot_profiles
+
+    t0 = _time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    setup = paper_setup(quick=quick, seeds=seeds)
+    say = (lambda msg: _log(msg, t0)) if progress else (lambda msg: None)
+    paths = {}
+
+    s2 = setup.fig2
+    say(f"Figs. 1-2: map Eq. (10), L = {s2.L}, gamma = {s2.gamma}, D = {s2.D}, "
+        f"{s2.n_seeds} seeds, origin at gap {s2.gap_threshold}, t = 0 .. {s2.t_max:g}")
+    ds2 = run(s2, progress=progress)
+    paths["fig2-run"] = to_netcdf(ds2, out / "fig2-run.nc")
+    s3 = setup.fig3
+    say(f"Fig. 3: map Eq. (10), L = {s3.L}, gamma = {s3.gamma}, D = {s3.D}, "
+        f"{s3.n_seeds} seeds, profiles at t = {', '.join(f'{t:g}' for t in setup.fig3_times)}"
+        " from the start")
+    ds3 = run(s3, progress=progress)
+    paths["fig3-run"] = to_netcdf(ds3, out / "fig3-run.nc")
+
+    say("fitting Eq. (1) per seed (several samplings and windows)")
+    variants = knight_variants(ds2, setup)
+    labels = list(variants)
+    knight, ksum = variants[labels[0]]
+    knight_log, _ = variants[labels[1]]
+    for fits in (knight, knight_log):
+        fits.attrs["source_path"] = str(paths["fig2-run"].resolve())
+    paths["fig2-knight"] = to_netcdf(knight, out / "fig2-knight.nc")
+    paths["fig2-knight-log"] = to_netcdf(knight_log, out / "fig2-knight-log.nc")
+    say("fitting Eq. (13) per seed and time")
+    prof = fit_profile(ds3, times=list(setup.fig3_times))
+    prof.attrs["source_path"] = str(paths["fig3-run"].resolve())
+    psum = ensemble_summary(prof, ds3)
+    paths["fig3-profile"] = to_netcdf(prof, out / "fig3-profile.nc")
+
+    say("figures")
+    paths["fig1"] = out / "fig1-profiles.png"
+    plot_profiles(ds2, path=paths["fig1"])
+    paths["fig2"] = out / "fig2-density.png"
+    ref2 = None if quick else {**PAPER_FIG2, "label": "Eq. (1), paper's parameters"}
+    plot_density(ds2, knight, times=setup.log_times, path=paths["fig2"], reference=ref2)
+    paths["fig3"] = out / "fig3-profiles.png"
+    plot_profile_fits(ds3, prof, path=paths["fig3"], reference=setup.reference3 or None)
+
+    paths["fits"] = out / "fits.txt"
+    paths["fits"].write_text(text_report(knight, ksum) + "\n\n" + text_report(prof, psum))
+    seconds = _time.perf_counter() - t0
+    paths["report"] = out / "report.md"
+    paths["report"].write_text(_report(setup, ds2, ds3, knight, ksum, variants, prof, psum,
+                                       seconds, __version__))
+    say(f"done: {out}/report.md")
+    return {"paths": paths, "knight": knight, "knight_summary": ksum, "variants": variants,
+            "profile": prof, "profile_summary": psum, "seconds": seconds}
+
+
+def _report(setup, ds2, ds3, knight, ksum, variants, prof, psum, seconds, version):
+    s2, s3 = setup.fig2, setup.fig3
+    t_or = ds2["t_origin"].values
+    rho0 = ds2["density"].sel(time=0.0).values
+    paper_rho0 = PAPER_FIG2["rho_inf"] - PAPER_FIG2["delta_rho_inf"]
+    quick = ("\n\n**Quick mode** (small lattice, short runs): the pipeline, not the paper's "
+             "numbers; compare with the paper only without --quick.") if setup.quick else ""
+    step = setup.linear_times[1] - setup.linear_times[0]
+    lines = [
+        "# Reproduction of Peng & Ohta, logarithmic density relaxation",
+        "",
+        f"Made by `granlog paper` (granlog {version}) in {seconds:.0f} s.{quick}",
+        "",
+        "## Settings",
+        "",
+        f"* Figs. 1-2: map Eq. (10), L = {s2.L}, gamma = {s2.gamma}, D = {s2.D}, exponential "
+        f"mobility, uniform initial densities on [{s2.low}, {s2.high}] "
+        f"(`numpy.random.default_rng(seed).uniform`), seeds "
+        f"{', '.join(str(s) for s in s2.seed_list)}; clock started per seed when the "
+        f"interface gap first reaches {s2.gap_threshold}; t = 0 .. {s2.t_max:g} after the "
+        "origin.",
+        f"* Fig. 3: the same with gamma = {s3.gamma}, profiles at t = "
+        f"{', '.join(f'{t:g}' for t in setup.fig3_times)} counted from the initial state.",
+        f"* Gap origin: t = {', '.join(f'{t:g}' for t in t_or)} (paper: {PAPER_ORIGIN:g} for "
+        f"its one configuration); rho at the origin {', '.join(f'{r:.4f}' for r in rho0)} "
+        f"(paper's fit at t = 0: {paper_rho0:.4f}).",
+        "",
+        "## Fig. 2: Eq. (1) fitted to rho(t)",
+        "",
+        f"Fitted at {knight.attrs['n_times']} equally spaced times (every {step:g}) from the "
+        f"origin to t = {knight.attrs['t_max']:g}; unweighted least squares (lmfit). "
+        "Errors: sem = standard error of the mean over seeds (std / sqrt(n)); the lmfit "
+        "standard error of one seed (covariance scaled by the reduced chi-square) measures "
+        "the misfit of a deterministic curve, not noise.",
+        "",
+        _fig2_table(knight, ksum, PAPER_FIG2),
+        "",
+        "Sensitivity to sampling and fit window (mean ± sem over seeds, same runs):",
+        "",
+        _variants_table(variants, PAPER_FIG2),
+        "",
+        "![Fig. 2](fig2-density.png)",
+        "",
+        "## Fig. 3: Eq. (13) fitted to the particle-phase profiles",
+        "",
+        f"Sites fitted: {prof.attrs['site_rule']} (z = 1 is the wall's boundary layer; the "
+        "interface site and the two below it carry the moving interface; see "
+        "docs/fitting.md).",
+        "",
+        _fig3_table(prof, psum, PAPER_FIG3 if not setup.quick else {}),
+        "",
+        "![Fig. 3](fig3-profiles.png)",
+        "",
+        "## Fig. 1: profiles at three times",
+        "",
+        "(a) the random initial state, (b) the origin (gap 0.8), (c) t_max after the origin "
+        f"(absolute time {t_or[0] + float(ds2['time'][-1]):g} for seed "
+        f"{int(ds2['seed'][0])}; the paper shows t = 1024000).",
+        "",
+        "![Fig. 1](fig1-profiles.png)",
+        "",
+        "## Archives",
+        "",
+        "* `fig2-run.nc`, `fig3-run.nc`: the runs (`granlog.open_archive`);",
+        "* `fig2-knight.nc` (equally spaced times), `fig2-knight-log.nc` (log-spaced): "
+        "Eq. (1) fits; `fig3-profile.nc`: Eq. (13) fits;",
+        "* `fits.txt`: tables and lmfit's report of every fit.",
+        "",
+    ]
+    return "\n".join(lines)
