@@ -66,9 +66,18 @@ def check_choice(name, value, choices):
     raise SceneError(f"{name} = {_fmt(value)} is not one of {', '.join(map(repr, choices))}")
 
 
+def _num(x):
+    """repr of a bound, but 1e+15 rather than 1000000000000000.0."""
+    if isinstance(x, float) and x != 0 and not 1e-4 <= abs(x) < 1e6:
+        return f"{x:g}"
+    return repr(x)
+
+
 def _range(lo, hi, lo_open=False, hi_open=False):
     left = "(" if lo_open else "["
     right = ")" if hi_open else "]"
+    lo = None if lo is None else _num(lo)
+    hi = None if hi is None else _num(hi)
     if lo is None and hi is None:
         return "any value"
     if hi is None:

@@ -143,7 +143,13 @@ class Scene:
     def validate(self):
         """Check every field; raise :class:`SceneError` naming field, value and range."""
         self.L = check_int("L", self.L, lo=2, hi=L_LIMIT)
-        self.gamma = check_real("gamma", self.gamma, lo=GAMMA_RANGE[0], hi=GAMMA_RANGE[1])
+        self.gamma = check_real("gamma", self.gamma, lo=0.0, lo_open=True)
+        if not GAMMA_RANGE[0] <= self.gamma <= GAMMA_RANGE[1]:
+            raise SceneError(
+                f"gamma = {self.gamma!r} is out of range: allowed > 0 and within "
+                f"[{GAMMA_RANGE[0]:g}, {GAMMA_RANGE[1]:g}] (beyond, 1/gamma or "
+                "(alpha - 1)/gamma overflow float64)"
+            )
         self.D = check_real("D", self.D, lo=0.0, lo_open=True)
         self.mobility = check_choice("mobility", self.mobility, MOBILITIES)
         self.low = check_real("low", self.low, lo=0.0, hi=1.0)
@@ -256,7 +262,8 @@ class Scene:
             raise SceneError("initial holds non-finite densities: allowed [0, 1]")
         if arr.min() < 0 or arr.max() > 1:
             raise SceneError(
-                f"initial holds densities from {arr.min()!r} to {arr.max()!r}: allowed [0, 1]"
+                f"initial holds densities from {float(arr.min())!r} to {float(arr.max())!r}: "
+                "allowed [0, 1]"
             )
         empty = np.flatnonzero(np.sum(arr.reshape(-1, self.L), axis=1) == 0.0)
         if empty.size:
