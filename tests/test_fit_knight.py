@@ -98,7 +98,8 @@ def test_window_is_applied_and_recorded():
     assert np.all(f["ndata"].values == np.unique(inside).size)
     assert np.all(f["t_first"].values == inside.min())
     assert np.all(f["t_last"].values == inside.max()) and inside.max() < 1e5
-    np.testing.assert_array_equal(f.attrs["fit_times"], np.unique(inside))
+    fitted = np.array([float(t) for t in f.attrs["fit_times"].split()])
+    np.testing.assert_array_equal(fitted, np.unique(inside))
     # too few points: 4 parameters need at least 5
     few = fit_knight(ds, 1e5, 2.5e5)
     assert not few["success"].any() and "too few points" in str(few["message"].values[0])

@@ -77,7 +77,8 @@ def fit_relaxation(ds, law="knight", t_min=None, t_max=None, *, errors="coerce",
         "t_min_requested": "none" if t_min is None else float(t_min),
         "t_max_requested": "none" if t_max is None else float(t_max),
         "n_times": int(keep.sum()),
-        "fit_times": np.asarray(sel, dtype=np.float64),
+        # as text: a NetCDF attribute of length 1 would come back as a scalar
+        "fit_times": " ".join(repr(float(t)) for t in sel),
         "variable": variable,
     }
     out.attrs = fit_attrs(law, ds, model, window)

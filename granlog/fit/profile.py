@@ -130,7 +130,6 @@ def fit_profile(ds, times=None, *, law="profile", z_min=Z_MIN, top_exclude=TOP_E
     if "time" in out.coords:
         out["time"].attrs.update(sub["time"].attrs)
     window = {
-        "times": np.asarray(sub["time"].values, dtype=np.float64),
         "sites": law.sites,
         "z_min": z_min,
         "top_exclude": top_exclude,

@@ -114,11 +114,12 @@ def text_report(fits, summary=None, *, reports=True):
     if "source_history" in a:
         lines.append(f"run history: {a['source_history']}")
     for key in ("t_min", "t_max", "t_min_requested", "t_max_requested", "n_times",
-                "site_rule", "times", "fit_times_rule"):
+                "site_rule"):
         if key in a:
             v = a[key]
-            v = ", ".join(f"{x:g}" for x in np.atleast_1d(v)) if key == "times" else v
             lines.append(f"{key}: {v}")
+    if "time" in fits.coords and "z_min" in a:
+        lines.append("times: " + ", ".join(f"{t:g}" for t in fits["time"].values))
     lines.append(f"method: {a.get('method')}")
     n_ok = int(fits["success"].sum())
     lines += ["", f"fits: {n_ok} of {fits['success'].size} succeeded", "", fit_table(fits)]

@@ -60,7 +60,7 @@ def mean_curve_fit(fits, run, *, dim="seed"):
         avg = run[[var]].mean(dim, keep_attrs=True)
         times = fits.attrs.get("fit_times")
         if times is not None:  # exactly the times the members were fitted at
-            avg = avg.sel(time=np.atleast_1d(times))
+            avg = avg.sel(time=np.array([float(t) for t in str(times).split()]))
             t_min = t_max = None
         else:
             t_min, t_max = (None if v is None or not np.isfinite(v) else float(v)
@@ -70,7 +70,7 @@ def mean_curve_fit(fits, run, *, dim="seed"):
     avg = sub[[law.variable]].mean(dim, keep_attrs=True)
     if "interface" in sub:
         avg["interface"] = sub["interface"].min(dim)
-    return fit_profile(avg, times=np.atleast_1d(fits.attrs["times"]), law=law,
+    return fit_profile(avg, times=fits["time"].values, law=law,
                        z_min=int(fits.attrs["z_min"]), top_exclude=int(fits.attrs["top_exclude"]))
 
 
