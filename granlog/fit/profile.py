@@ -46,10 +46,11 @@ def select_times(ds, times):
         return ds
     want = np.atleast_1d(np.asarray(times, dtype=np.float64))
     have = ds["time"].values
-    missing = [t for t in want if not np.any(have == t)]
+    missing = [float(t) for t in want if not np.any(have == t)]
     if missing:
         raise ValueError(
-            f"times {missing!r} are not output times of the run; available: "
+            f"times {', '.join(f'{t:g}' for t in missing)} are not output times of the run; "
+            "available: "
             f"{', '.join(f'{t:g}' for t in have)}"
         )
     return ds.sel(time=want)

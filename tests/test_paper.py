@@ -1,0 +1,129 @@
+"""The CLI of the fits (granlog fit, plot, paper) end to end, and the paper's Fig. 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import granlog
+from granlog.cli import main
+from granlog.fit.models import knight
+
+PAPER_FIG2 = {"rho_inf": 0.989749, "delta_rho_inf": 0.150325, "G": 0.230741, "tau": 806.443}
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """A small run with profiles, from the gap origin (L = 128, t to 2e4)."""
+    path = tmp_path_factory.mktemp("run") / "RUN.nc"
+    scene = granlog.Scene(L=128, seeds=3, origin="gap", t_max=2e4, n_times=40, profiles=True)
+    granlog.to_netcdf(granlog.run(scene, progress=False), path)
+    return path
+
+
+def test_fit_cli_writes_archives_that_record_their_run(small_run, tmp_path, capsys):
+    out = tmp_path / "FITS.nc"
+    rep = tmp_path / "FITS.txt"
+    run = granlog.open_archive(small_run)
+    t1, t2 = (f"{t:g}" for t in run["time"].values[-2:])
+    assert main(["fit", str(small_run), "-o", str(out), "--report", str(rep),
+                 "--t-min", "1", "--times", t1, t2]) == 0
+    fits = granlog.open_archive(out, kind="fit_knight")
+    assert fits.attrs["source_path"] == str(small_run.resolve())
+    assert fits.attrs["source_scene_toml"] == run.attrs["scene_toml"]
+    assert fits.attrs["source_history"] == run.attrs["history"]
+    assert fits.attrs["t_min_requested"] == 1.0 and fits.attrs["t_min"] >= 1.0
+    # the archive holds what fit_knight gives for that run and window
+    direct = granlog.fit_knight(run, 1.0)
+    for name in ("value", "stderr", "correl", "redchi", "success", "nfev", "message"):
+        xr.testing.assert_equal(fits[name], direct[name])
+    prof = granlog.open_archive(tmp_path / "FITS_profile.nc", kind="fit_profile")
+    assert prof["time"].values.tolist() == [float(t1), float(t2)]
+    assert prof["value"].dims == ("seed", "time", "param")
+    text = rep.read_text()
+    assert "±" in text and "[[Variables]]" in text and "Eq. (13)" in text
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_fit_cli_round_trip_is_identical(small_run, tmp_path):
+    out = tmp_path / "F.nc"
+    assert main(["fit", str(small_run), "-o", str(out), "--no-profile"]) == 0
+    a = granlog.open_archive(out)
+    b = tmp_path / "G.nc"
+    granlog.to_netcdf(a, b)
+    xr.testing.assert_identical(a, granlog.open_archive(b))
+    assert not (tmp_path / "F_profile.nc").exists()
+
+
+def test_fit_cli_bad_input(tmp_path, capsys):
+    assert main(["fit", str(tmp_path / "missing.nc"), "-o", str(tmp_path / "f.nc")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_plot_cli_draws_the_figures(small_run, tmp_path):
+    fits = tmp_path / "F.nc"
+    last = f"{float(granlog.open_archive(small_run)['time'][-1]):g}"
+    assert main(["fit", str(small_run), "-o", str(fits), "--times", last]) == 0
+    out = tmp_path / "figs"
+    assert main(["plot", str(small_run), str(fits), str(tmp_path / "F_profile.nc"),
+                 "-o", str(out)]) == 0
+    for name in ("density.png", "profiles.png", "profile-fits.png"):
+        assert (out / name).read_bytes()[:8] == PNG
+    # without fit archives the fits are made on the fly
+    assert main(["plot", str(small_run), "-o", str(tmp_path / "f2")]) == 0
+    assert (tmp_path / "f2" / "density.png").read_bytes()[:8] == PNG
+
+
+def test_paper_quick_end_to_end(tmp_path):
+    out = tmp_path / "demo"
+    assert main(["paper", "--quick", "--seeds", "2", "-o", str(out), "--no-progress"]) == 0
+    for name in ("fig1-profiles.png", "fig2-density.png", "fig3-profiles.png"):
+        assert (out / name).read_bytes()[:8] == PNG
+    run2 = granlog.open_archive(out / "fig2-run.nc", kind="run")
+    run3 = granlog.open_archive(out / "fig3-run.nc", kind="run")
+    assert run2.attrs["origin"] == "gap" and run3.attrs["origin"] == "start"
+    assert run3.attrs["gamma"] == 1.8 and "rho" in run3
+    k = granlog.open_archive(out / "fig2-knight.nc", kind="fit_knight")
+    granlog.open_archive(out / "fig2-knight-log.nc", kind="fit_knight")
+    p = granlog.open_archive(out / "fig3-profile.nc", kind="fit_profile")
+    assert k.sizes["seed"] == 2 and p["value"].dims == ("seed", "time", "param")
+    report = (out / "report.md").read_text()
+    assert "| rho_inf | 0.989749 |" in report and "| tau | 806.443 |" in report
+    assert "Quick mode" in report
+    for img in ("fig1-profiles.png", "fig2-density.png", "fig3-profiles.png"):
+        assert f"]({img})" in report
+    # every table row of the Fig. 2 table holds a fitted number with an error
+    rows = [r for r in report.splitlines() if r.startswith("| rho_inf | 0.989749")]
+    assert rows and "±" in rows[0]
+
+
+@pytest.mark.slow
+def test_fig2_setting_lands_near_the_published_fit():
+    """The paper's Fig. 2 setting (L = 1024, gamma = 1, D = 1, gap origin, t to 1e6) over
+    three seeds, fitted at equally spaced times: each parameter near the published fit."""
+    times = np.linspace(0.0, 1e6, 101)
+    scene = granlog.Scene(L=1024, gamma=1.0, D=1.0, seeds=3, origin="gap",
+                          times=times.tolist())
+    ds = granlog.run(scene, progress=False)
+    f = granlog.fit_knight(ds)
+    assert bool(f["success"].all())
+    m = f["value"].mean("seed")
+    assert float(m.sel(param="rho_inf")) == pytest.approx(PAPER_FIG2["rho_inf"], abs=1e-3)
+    assert float(m.sel(param="delta_rho_inf")) == pytest.approx(PAPER_FIG2["delta_rho_inf"],
+                                                                abs=3e-3)
+    assert float(m.sel(param="G")) == pytest.approx(PAPER_FIG2["G"], rel=0.05)
+    assert float(m.sel(param="tau")) == pytest.approx(PAPER_FIG2["tau"], rel=0.15)
+    # and the published curve follows the simulated rho(t) closely over the whole run
+    dev = ds["density"].mean("seed").values - knight(times, **PAPER_FIG2)
+    assert np.abs(dev).max() < 3e-3
+
+
+def test_docs_pages_exist():
+    root = Path(__file__).resolve().parents[1] / "docs"
+    for page in ("fitting.md", "paper.md"):
+        text = (root / page).read_text()
+        assert "granlog paper" in text or "fit_knight" in text
