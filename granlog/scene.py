@@ -22,7 +22,7 @@ from .mobility import MOBILITIES, stability_bound
 
 __all__ = [
     "Scene", "SceneError", "SOLVERS", "ORIGINS", "log_times", "T_LIMIT", "L_LIMIT",
-    "GAMMA_RANGE", "VALUES_LIMIT",
+    "GAMMA_RANGE", "VALUES_LIMIT", "MASS_MIN",
 ]
 
 SOLVERS = ("map", "ode", "meanfield", "asymptotic", "auto")
@@ -38,6 +38,9 @@ GAMMA_RANGE = (1e-100, 1e100)
 #: Largest float64 array a scene may ask for (the state n_seeds x L, or the profiles
 #: n_seeds x n_out x L): 2**30 values = 8 GiB. Larger asks fail here, not after a run.
 VALUES_LIMIT = 2**30
+#: Smallest mass B = sum rho of a start (and smallest ``high`` of a uniform start): below
+#: it B^2 / (2 H) underflows float64 (B^2 < 1e-308) and densities go subnormal.
+MASS_MIN = 1e-100
 
 
 def log_times(t_max, n_times, *, integer=True):
@@ -247,6 +250,11 @@ class Scene:
                     "low = high = 0: the column is empty (mass B = 0), so the density "
                     "B^2 / (2 H) is undefined; need high > 0"
                 )
+            if self.high < MASS_MIN:
+                raise SceneError(
+                    f"high = {self.high!r} is too small: allowed high >= {MASS_MIN:g} (an "
+                    "almost empty column; below it B^2 / (2 H) underflows float64)"
+                )
             return
         try:
             arr = np.array(init, dtype=np.float64)
@@ -265,12 +273,19 @@ class Scene:
                 f"initial holds densities from {float(arr.min())!r} to {float(arr.max())!r}: "
                 "allowed [0, 1]"
             )
-        empty = np.flatnonzero(np.sum(arr.reshape(-1, self.L), axis=1) == 0.0)
-        if empty.size:
-            which = "" if arr.ndim == 1 else f" (row {int(empty[0])})"
+        mass = np.sum(arr.reshape(-1, self.L), axis=1)
+        small = np.flatnonzero(mass < MASS_MIN)
+        if small.size:
+            j = int(small[0])
+            which = "" if arr.ndim == 1 else f" (row {j})"
+            if mass[j] == 0.0:
+                raise SceneError(
+                    f"initial{which} is all zeros: the column is empty (mass B = 0), so the "
+                    "density B^2 / (2 H) is undefined"
+                )
             raise SceneError(
-                f"initial{which} is all zeros: the column is empty (mass B = 0), so the "
-                "density B^2 / (2 H) is undefined"
+                f"initial{which} holds a mass B = {float(mass[j])!r}: allowed B >= "
+                f"{MASS_MIN:g} (below it B^2 / (2 H) underflows float64)"
             )
         self.initial = arr
 

@@ -513,11 +513,22 @@ def extremes(*, quick=False):
                          expect, {**inv, "max_change": moved, "anything_moved": not frozen},
                          "pass" if good else "fail"))
     # --- an almost empty column
-    for high in (1e-3, 1e-10, 1e-100, 1e-200, 1e-310):
+    from . import Scene, SceneError
+    from .scene import MASS_MIN
+
+    for high in (0.0, 1e-200):
+        try:
+            Scene(L=64, low=0.0, high=high)
+            measured, status = "accepted", "fail"
+        except SceneError as exc:
+            measured, status = f"SceneError: {exc}", "pass"
+        rows.append(_row("almost empty", f"uniform(0, {high:g}), L = 64",
+                         f"refused: empty, or high < MASS_MIN = {MASS_MIN:g}", measured, status))
+    for high in (1e-3, 1e-10, 1e-50, MASS_MIN):
         w = []
         ds = _run(w, L=64, low=0.0, high=high, seeds=2, t_max=10_000, n_times=10,
                   profiles=True)
-        ok, inv = _invariants(ds, tol_mass=1e-12 if high > 1e-300 else 1e-6)
+        ok, inv = _invariants(ds)
         B = ds["mass"].values
         H = ds["H"].values[:, -1]
         safe = B * (B / (2.0 * H))  # B^2 / (2 H) without squaring a tiny B
