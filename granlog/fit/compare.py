@@ -11,8 +11,8 @@ Information criteria
 With ``n`` points, residual sum of squares ``RSS`` and ``k`` estimated parameters,
 ``AIC = n ln(RSS/n) + 2k`` and ``BIC = n ln(RSS/n) + k ln n`` (Gaussian likelihood of
 equal, unknown variance; lmfit's definitions). ``k`` counts the varying parameters of
-the fit plus those read from the data (the step profile's interface, see
-:data:`granlog.fit.laws.EXTRA_PARAMETERS`); Eq. (30)'s gamma is the run's known
+the fit plus any read from the data (:data:`granlog.fit.laws.EXTRA_PARAMETERS`, none at
+present: the step profile's interface is fitted); Eq. (30)'s gamma is the run's known
 constant and is not counted. The densities of a run are deterministic: the residuals
 are the law's systematic misfit, not noise, so a difference ``dAIC`` is best read as
 ``n ln(RSS_1/RSS_2)``, i.e. a ratio of residual RMS ``exp(dAIC / (2n))`` (the
@@ -406,13 +406,14 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
         raise ValueError(f"the dataset has no variable {variable!r} to fit{hint}")
     y = ds[variable]
     if kind == "relaxation":
-        res, wattrs = _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts,
-                                          fit_kws, errors)
+        res, wattrs, ctx = _compare_relaxation(ds, y, laws, window, asymptotic_gamma,
+                                               restarts, fit_kws, errors)
     else:
-        res, wattrs = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors)
+        res, wattrs, ctx = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors)
     res = _criteria(res)
     res = _verdict(res, ensemble_dim)
     res = res.compute()
+    res = _endpoints(res, ctx)
     attrs = {
         "granlog_kind": "compare",
         "granlog_version": __version__,
@@ -455,10 +456,11 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
         free = True
     else:
         gamma, free = float(asymptotic_gamma), False
-    per_window = []
+    per_window, masks = [], []
     for w in wins:
         keep = (time >= w["t_min"]) & (time <= w["t_max"])
         mask = ds["time"].copy(data=keep)
+        masks.append(keep)
         fits, nvary = [], {}
         for name in laws:
             f, nv = _fit(y, name, dim="time", mask=mask, gamma=gamma, free_gamma=free,
@@ -506,6 +508,8 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
             res["rms_theory"].attrs.update(
                 long_name="residual RMS of Eq. (30) (asymptotic) and Eq. (28) (implicit) "
                           "with the theory's c and d, no fit", units="1")
+    ctx = {"dim": "time", "y": y, "masks": masks, "gamma": gamma, "free": free,
+           "threshold": None, "restarts": restarts, "fit_kws": fit_kws}
     wattrs = {
         "fit_windows": "; ".join(
             f"{w['label']}: {w['t_min']:g} <= t <= {w['t_max']:g}" for w in wins),
@@ -514,7 +518,7 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
                              else f"fixed at {gamma:g}"),
         "time_axis": "time since the origin (origin = gap: the paper's t = 0)",
     }
-    return res, wattrs
+    return res, wattrs, ctx
 
 
 def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
@@ -541,23 +545,66 @@ def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
         "fit_windows": f"whole column z = 1 .. {int(ds['z'].values.max())} at t = "
                        + ", ".join(f"{t:g}" for t in np.atleast_1d(times)),
         "site_rule": "every site z = 1 .. L (both laws see the same points); the step "
-                     f"law's interface b = top-most site with rho > {thr:g}, counted as "
-                     "one estimated parameter",
+                     "law's interface b is fitted (continuous: the site above floor(b) "
+                     "holds the fraction b - floor(b))",
     }
-    return res, wattrs
+    ctx = {"dim": "z", "y": yy, "masks": None, "gamma": None, "free": False,
+           "threshold": thr, "restarts": restarts, "fit_kws": fit_kws}
+    return res, wattrs, ctx
+
+
+def _endpoints(res, ctx):
+    """``endpoint``: where the optimiser stopped, for every fit that ran.
+
+    Equal to ``value`` for successful fits; flagged fits with a finite chi-square
+    (whose ``value`` is NaN by the data contract) are fitted again, with the same model,
+    guess and restarts, to recover their end point (the point their AIC belongs to).
+    """
+    ep = res["value"].copy()
+    flagged = (~res["success"]) & np.isfinite(res["chisqr"])
+    y, dim = ctx["y"], ctx["dim"]
+    params = list(res["param"].values)
+    for pos in np.argwhere(flagged.values):
+        at = dict(zip(flagged.dims, (int(i) for i in pos), strict=True))
+        name = str(res["law"].values[at["law"]])
+        ysl = y.isel({d: at[d] for d in y.dims if d in at})
+        keep = np.ones(ysl.sizes[dim], dtype=bool)
+        if ctx["masks"] is not None:
+            keep = ctx["masks"][at["window"]]
+        gamma = ctx["gamma"]
+        if isinstance(gamma, xr.DataArray):
+            gamma = float(gamma.isel({d: at[d] for d in gamma.dims if d in at}))
+        model = _model(name, gamma=gamma, free_gamma=ctx["free"],
+                       threshold=ctx["threshold"] or 1e-6, restarts=ctx["restarts"])
+        xv = np.asarray(ysl[dim].values, dtype=float)[keep]
+        yv = np.asarray(ysl.values, dtype=float)[keep]
+        xname = model.independent_vars[0]
+        try:
+            p0 = model.guess(yv, **{xname: xv})
+            r = model.fit(yv, p0, **{xname: xv}, **(ctx["fit_kws"] or {}))
+        except Exception:  # noqa: BLE001 (no end point: stays NaN)
+            continue
+        idx = {d: at[d] for d in ep.dims if d in at}
+        for pname in model.param_names:
+            ep[{**idx, "param": params.index(pname)}] = r.params[pname].value
+    res["endpoint"] = ep
+    res["endpoint"].attrs["long_name"] = ("parameters where the optimiser stopped (= value "
+                                          "when success; also for flagged fits)")
+    return res
 
 
 def law_curve(res, law, x, **index):
     """Evaluate the fitted ``law`` of a :func:`compare_laws` result at ``x``.
 
-    ``index`` selects one fit (e.g. ``window=0, seed=3``); returns NaN when the fit
-    has no values (flagged).
+    ``index`` selects one fit (e.g. ``window=0, seed=3``) by position. The curve uses
+    ``endpoint`` (also defined for flagged fits); NaN when the fit did not run.
     """
     law_obj = get_law(law)
     sel = res.sel(law=law).isel(**{k: v for k, v in index.items() if k in res.dims}) \
         if index else res.sel(law=law)
     names = [p for p, u in zip(res["param"].values, res["has_param"].sel(law=law).values,
                                strict=True) if u]
-    vals = {p: float(sel["value"].sel(param=p)) for p in names}
+    var = "endpoint" if "endpoint" in res else "value"
+    vals = {p: float(sel[var].sel(param=p)) for p in names}
     func = law_obj.model().func
     return func(np.asarray(x, dtype=float), **vals)

@@ -26,7 +26,7 @@ Profile laws, ``rho(z)`` over the whole column z = 1..L:
 
 - :func:`fermi_dirac` (Hayakawa and Hong): ``rho_0 / (1 + exp((z - mu)/T))``;
 - :func:`step_profile`: Eq. (14) holding Eq. (13) below the interface b,
-  ``rho_1 - s (ln z)^beta`` for ``z <= b`` and 0 above.
+  ``rho_1 - s (ln z)^beta`` for ``z <= b`` and 0 above (b fitted, continuous).
 
 Decisions, written down once:
 
@@ -39,9 +39,10 @@ Decisions, written down once:
   run (``ds.attrs["gamma"]``, or the ``gamma`` coordinate of a sweep), so it has the
   paper's two constants ``(c, d)``. ``AsymptoticModel(free_gamma=True)`` frees it; Eq.
   (30) with free gamma is then exactly Eq. (1) with ``rho_inf = 1`` (three constants).
-- The interface ``b`` of :func:`step_profile` is read from the data (the run's
-  ``interface``), held fixed in the fit, and counted as one estimated parameter in the
-  information criteria (:data:`EXTRA_PARAMETERS`).
+- The interface ``b`` of :func:`step_profile` is a fitted, continuous parameter: the
+  site just above ``floor(b)`` holds the fraction ``b - floor(b)`` of the particle
+  phase (the lattice's partly filled top layer is the cell average of the continuum
+  step), so that the step and the Fermi-Dirac profile both describe the top site.
 - ``guess()`` scans a coarse grid of the nonlinear parameters (times, exponents) and
   solves the linear ones (``rho_inf`` and amplitudes) by least squares at each grid
   point (variable projection), keeping only physical solutions (amplitudes >= 0,
@@ -78,8 +79,8 @@ __all__ = [
 ]
 
 #: Parameters read from the data and held fixed in the fit that still count as estimated
-#: in AIC/BIC (law name -> number). The step profile's interface b is one.
-EXTRA_PARAMETERS = {"step": 1}
+#: in AIC/BIC (law name -> number); none at present (the step's interface is fitted).
+EXTRA_PARAMETERS: dict[str, int] = {}
 
 _TINY = 1e-12
 
@@ -201,13 +202,26 @@ def fermi_dirac(z, rho_0=0.9, mu=500.0, T=1.0):
 
 
 def step_profile(z, rho_1=0.95, s=5e-4, beta=2.0, b=500.0):
-    """Eq. (14) holding Eq. (13): ``rho_1 - s (ln z)^beta`` for ``z <= b``, 0 above.
+    """Eq. (14) holding Eq. (13) on the lattice: ``rho_1 - s (ln z)^beta`` below b, 0 above.
 
-    ``b`` is the interface (the top-most occupied site); it is read from the data.
+    ``b`` is the interface position, continuous: sites ``z <= floor(b)`` hold the
+    particle phase, the next site holds the fraction ``b - floor(b)`` of it (the cell
+    average of the continuum step at b), the sites above are empty. For integer ``b``
+    this is exactly Eq. (14): ``rho = rho_p(z)`` for ``z <= b``, 0 for ``z > b``.
+
+    Parameters
+    ----------
+    z : array_like
+        Sites, z >= 1.
+    rho_1, s, beta : float
+        Eq. (13): density at z = 1, amplitude (>= 0), exponent.
+    b : float
+        Interface position (a fitted parameter).
     """
     z = np.asarray(z, dtype=float)
     inside = rho_1 - s * np.log(np.maximum(z, 1.0)) ** beta
-    return np.where(z <= b, inside, 0.0)
+    fill = np.clip(b - z + 1.0, 0.0, 1.0)
+    return inside * fill
 
 
 # ------------------------------------------------------------------------ guess helpers
@@ -546,10 +560,10 @@ class FermiDiracModel(_Law):
 
 
 class StepProfileModel(_Law):
-    """lmfit Model of :func:`step_profile`; the interface ``b`` is fixed (from the data).
+    """lmfit Model of :func:`step_profile`, Eq. (14) with Eq. (13), the interface fitted.
 
-    ``threshold``: a site is occupied when rho > threshold (the run's
-    ``interface_threshold``); ``b`` is the top-most occupied site.
+    ``threshold``: a site counts as occupied when rho > threshold (the run's
+    ``interface_threshold``); the guess starts ``b`` at the top-most occupied site.
     """
 
     _var = "z"
@@ -562,17 +576,19 @@ class StepProfileModel(_Law):
         self.set_param_hint("rho_1", min=0.0, max=1.0)
         self.set_param_hint("s", min=0.0)
         self.set_param_hint("beta", min=1e-3, max=10.0)
-        self.set_param_hint("b", vary=False)
+        self.set_param_hint("b", min=0.0)
 
-    def guess(self, data, z=None, b=None, **kwargs):
-        """``b``: the top-most site above ``threshold`` (unless given); then a scan of
-        ``beta`` with ``rho_1`` and ``s`` by least squares on the sites below ``b``."""
+    def guess(self, data, z=None, **kwargs):
+        """A scan of ``beta`` with ``rho_1`` and ``s`` by least squares on the bulk
+        (sites 2 .. top - 3, the top being the top-most occupied site), then ``b`` from
+        the filling of the top site: ``b = top - 1 + rho(top) / rho_p(top)``."""
         z, y = _finite(self._x(z, kwargs), data)
-        if b is None:
-            occ = z[y > self.threshold]
-            b = float(occ.max()) if occ.size else float(z.max())
-        inside = z <= b
-        zi, yi = z[inside], y[inside]
+        occ = z[y > self.threshold]
+        top = float(occ.max()) if occ.size else float(z.max())
+        bulk = (z >= 2) & (z <= top - 3)
+        if bulk.sum() < 3:
+            bulk = z <= top
+        zi, yi = z[bulk], y[bulk]
         lz = np.log(np.maximum(zi, 1.0))
         q, coef = _varpro(
             yi, [(beta,) for beta in np.linspace(0.2, 4.0, 39)],
@@ -580,9 +596,13 @@ class StepProfileModel(_Law):
             ok=lambda cf: cf[0] <= 1.0 and cf[1] >= 0.0,
         )
         if q is None:
-            return self._params(kwargs, rho_1=float(np.max(yi)) if yi.size else 0.5, s=1e-6,
-                                beta=1.0, b=b)
-        return self._params(kwargs, rho_1=coef[0], s=max(coef[1], 1e-12), beta=q[0], b=b)
+            rho_1, s_, beta = (float(np.max(yi)) if yi.size else 0.5), 1e-6, 1.0
+        else:
+            rho_1, s_, beta = coef[0], max(coef[1], 1e-12), q[0]
+        at_top = y[z == top]
+        rp = rho_1 - s_ * np.log(max(top, 1.0)) ** beta
+        frac = float(np.clip(at_top[0] / rp, 0.0, 1.0)) if at_top.size and rp > 0 else 1.0
+        return self._params(kwargs, rho_1=rho_1, s=s_, beta=beta, b=top - 1.0 + frac)
 
 
 # ------------------------------------------------------------------------ registry
@@ -618,7 +638,8 @@ def _register():
             variable="rho", sites="column", archive_kind="fit_fermi_dirac"),
         Law(name="step", kind="profile", model=StepProfileModel,
             equation="Eq. (14) holding Eq. (13)",
-            expression="rho(z) = rho_1 - s (ln z)^beta for z <= b, 0 above; b the interface",
+            expression="rho(z) = rho_1 - s (ln z)^beta for z <= b, 0 above; b the fitted "
+                       "interface (the site above floor(b) holds the fraction b - floor(b))",
             variable="rho", sites="column", archive_kind="fit_step"),
     ]
     for law in entries:
