@@ -38,6 +38,7 @@ __all__ = [
     "paper_setup",
     "reproduce_paper",
     "knight_variants",
+    "profile_variants",
 ]
 
 #: Published fit of Fig. 2 (Eq. (1)), L = 1024, gamma = 1, D = 1.
@@ -126,6 +127,41 @@ def knight_variants(ds, setup):
         fits.attrs["sampling"] = label
         out[label] = (fits, ensemble_summary(fits, sub))
     return out
+
+
+def profile_variants(ds, times, z_mins=(2, 1, 3, 5)):
+    """Profile fits of one run with several lowest sites ``z_min`` (top_exclude = 3).
+
+    Returns a dict ``z_min -> (fits, summary)``; Eq. (13) does not describe the few
+    sites next to the wall, so the fitted s and beta depend on where the fit starts.
+    """
+    from .fit import ensemble_summary, fit_profile
+
+    out = {}
+    for z0 in z_mins:
+        fits = fit_profile(ds, times=list(times), z_min=z0)
+        out[z0] = (fits, ensemble_summary(fits))
+    return out
+
+
+def _profile_variants_table(variants, ref):
+    from .fit.report import format_value
+
+    lines = ["| t | sites | rho_1 | s | beta | fits ok |", "|---|---|---|---|---|---|"]
+    first = next(iter(variants.values()))[0]
+    for t in first["time"].values:
+        if float(t) in ref:
+            r = ref[float(t)]
+            lines.append(f"| {t:g} | **paper** | {r['rho_1']:.6g} | {r['s']:.6g} | "
+                         f"{r['beta']:.6g} | |")
+        for fits, summ in variants.values():
+            cells = [format_value(float(summ["mean_value"].sel(time=t, param=p)),
+                                  float(summ["sem_value"].sel(time=t, param=p)))
+                     for p in ("rho_1", "s", "beta")]
+            ok = fits["success"].sel(time=t)
+            lines.append(f"| {t:g} | {fits.attrs['site_rule']} | " + " | ".join(cells)
+                         + f" | {int(ok.sum())}/{ok.size} |")
+    return "\n".join(lines)
 
 
 def _log(msg, t0):
@@ -218,8 +254,8 @@ def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
     -------
     dict
         ``paths`` (name -> Path), the fit datasets and summaries (``knight``,
-        ``knight_summary``, ``variants``, ``profile``, ``profile_summary``), and
-        ``seconds``.
+        ``knight_summary``, ``variants``, ``profile``, ``profile_summary``,
+        ``profile_variants``), and ``seconds``.
     """
     from . import __version__, fit_profile, run, to_netcdf
     from .fit import ensemble_summary
@@ -258,6 +294,7 @@ def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
     prof = fit_profile(ds3, times=list(setup.fig3_times))
     prof.attrs["source_path"] = str(paths["fig3-run"].resolve())
     psum = ensemble_summary(prof, ds3)
+    pvariants = profile_variants(ds3, setup.fig3_times)
     paths["fig3-profile"] = to_netcdf(prof, out / "fig3-profile.nc")
 
     say("figures")
@@ -274,13 +311,15 @@ def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
     seconds = _time.perf_counter() - t0
     paths["report"] = out / "report.md"
     paths["report"].write_text(_report(setup, ds2, ds3, knight, ksum, variants, prof, psum,
-                                       seconds, __version__))
+                                       pvariants, seconds, __version__))
     say(f"done: {out}/report.md")
     return {"paths": paths, "knight": knight, "knight_summary": ksum, "variants": variants,
-            "profile": prof, "profile_summary": psum, "seconds": seconds}
+            "profile": prof, "profile_summary": psum, "profile_variants": pvariants,
+            "seconds": seconds}
 
 
-def _report(setup, ds2, ds3, knight, ksum, variants, prof, psum, seconds, version):
+def _report(setup, ds2, ds3, knight, ksum, variants, prof, psum, pvariants, seconds,
+            version):
     s2, s3 = setup.fig2, setup.fig3
     t_or = ds2["t_origin"].values
     rho0 = ds2["density"].sel(time=0.0).values
@@ -330,6 +369,11 @@ def _report(setup, ds2, ds3, knight, ksum, variants, prof, psum, seconds, versio
         "docs/fitting.md).",
         "",
         _fig3_table(prof, psum, PAPER_FIG3 if not setup.quick else {}),
+        "",
+        "Sensitivity to the lowest site fitted (mean ± sem over seeds, same runs; Eq. (13) "
+        "does not describe the few sites next to the wall):",
+        "",
+        _profile_variants_table(pvariants, setup.reference3),
         "",
         "![Fig. 3](fig3-profiles.png)",
         "",
