@@ -146,8 +146,8 @@ def meanfield_density(t, a0, B, D, gamma, law="exponential", k=1.0):
         hi = np.where(below, hi, mid)
         if np.all(hi - lo <= 4 * np.finfo(np.float64).eps * hi):
             break
-    u = np.where(t == 0.0, u0, 0.5 * (lo + hi))
-    a = u / (1.0 + u)
+    u = 0.5 * (lo + hi)
+    a = np.where(t == 0.0, a0, u / (1.0 + u))
     return a[0] if scalar else a
 
 
