@@ -10,23 +10,49 @@ The kernels work on a batch of seeds ``rho[n, L]`` in place, seeds spread over
 threads with ``prange``; each seed is independent, so results do not depend on
 the number of threads. The Python driver (:mod:`granlog.solvers.map`) calls
 :func:`advance` once per output interval, never per step.
+
+How the step is made fast (``docs/benchmarks.md`` has the measurements)
+----------------------------------------------------------------------
+* One step is two branch-free loops that LLVM vectorises (512-bit vectors where the
+  machine has AVX-512, see :func:`granlog.kernels.fastmath.prefer_wide_vectors`):
+  the flux pass ``F[1..L-1]`` and the update pass ``rho += D (F[1:] - F[:-1])``.
+* The mobility uses the hand-written :func:`granlog.kernels.fastmath.exp_nonpositive`
+  (within 1 ulp of libm, denormals and underflow included) instead of libm ``exp``,
+  which is an opaque call that LLVM cannot vectorise.
+* The guard is a select (``F = r e`` where ``r > 0`` and ``1 - rho(z-1) > 0``, else 0),
+  computed on every site, so no branch depends on the data. Divisions by zero or by
+  negative voids happen in lanes that the select discards (``error_model="numpy"``).
+* The range check of ``check_range`` is a vectorised count of sites outside
+  [-RANGE_TOL, 1 + RANGE_TOL] (NaN included) inside the update pass; only when it is
+  non-zero is the first bad site searched.
+* No fast-math flags: every rounding is the one written in the source, so the result
+  is the plain formula's up to the 1-ulp differences of ``exp`` (measured: 4e-13
+  relative after 1e6 steps at L = 1024, ``tests/test_kernel_map.py``).
+
+The operations per site are those of the plain formula: ``s = 1 - rho(z-1)``,
+``q = rho(z) / s``, ``x = q * (-1/gamma)``, ``F = rho(z) * exp(x)`` (Fermi:
+``y = (q - 1) / gamma``, ``F = rho(z) * (e / (1 + e))`` for y > 0 and
+``rho(z) / (1 + e)`` otherwise, with ``e = exp(-|y|)``), and ``rho + D * (F' - F)``.
 """
 
 from __future__ import annotations
 
-import math
-
 import numba as nb
 import numpy as np
+
+from .fastmath import exp_nonpositive, prefer_wide_vectors
 
 __all__ = [
     "EXPONENTIAL",
     "FERMI",
     "LAW_CODES",
+    "RANGE_TOL",
     "advance",
     "find_gap_origin",
+    "flux_pass",
     "reduce_observables",
     "step_once",
+    "update_pass",
 ]
 
 EXPONENTIAL = 0
@@ -35,53 +61,101 @@ LAW_CODES = {"exponential": EXPONENTIAL, "fermi": FERMI}
 
 #: A density further than this outside [0, 1] counts as unstable.
 RANGE_TOL = 1e-9
+_LO = -RANGE_TOL
+_HI = 1.0 + RANGE_TOL
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 _pjit = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 
 
 @_jit
-def _fluxes(rho, F, inv_gamma, law):
-    """Face fluxes F[0..L] of one profile (F[0] = F[L] = 0, the walls)."""
+def _flux_exponential(rho, F, neg_inv_gamma):
+    prefer_wide_vectors()
     L = rho.shape[0]
     F[0] = 0.0
     F[L] = 0.0
+    for i in range(1, L):
+        r = rho[i]
+        s = 1.0 - rho[i - 1]
+        q = r / s
+        f = r * exp_nonpositive(q * neg_inv_gamma)
+        F[i] = f if (r > 0.0) & (s > 0.0) else 0.0
+
+
+@_jit
+def _flux_fermi(rho, F, inv_gamma):
+    prefer_wide_vectors()
+    L = rho.shape[0]
+    F[0] = 0.0
+    F[L] = 0.0
+    for i in range(1, L):
+        r = rho[i]
+        s = 1.0 - rho[i - 1]
+        y = (r / s - 1.0) * inv_gamma
+        pos = y > 0.0
+        e = exp_nonpositive(-abs(y))
+        # y > 0: r * (e / (1 + e));  y <= 0: r / (1 + e), with e = exp(-|y|)
+        a = (e if pos else r) / (1.0 + e)
+        f = r * a if pos else a
+        F[i] = f if (r > 0.0) & (s > 0.0) else 0.0
+
+
+@_jit
+def flux_pass(rho, F, inv_gamma, law):
+    """Face fluxes ``F[0..L]`` of one profile for Eq. (10) (``F[0] = F[L] = 0``, the walls).
+
+    Parameters
+    ----------
+    rho : ndarray, shape (L,)
+        Densities of sites 1..L (read only).
+    F : ndarray, shape (L + 1,)
+        Output: ``F[i]`` is the flux F(z = i + 1) through the bottom face of site i + 1,
+        guarded (0 where ``rho(z) <= 0`` or ``1 - rho(z-1) <= 0``).
+    inv_gamma : float
+        1 / gamma.
+    law : int
+        :data:`EXPONENTIAL` or :data:`FERMI`.
+    """
     if law == EXPONENTIAL:
-        for i in range(1, L):
-            r = rho[i]
-            s = 1.0 - rho[i - 1]
-            if r > 0.0 and s > 0.0:
-                F[i] = r * math.exp(-(r / s) * inv_gamma)
-            else:
-                F[i] = 0.0
+        _flux_exponential(rho, F, -inv_gamma)
     else:
-        for i in range(1, L):
-            r = rho[i]
-            s = 1.0 - rho[i - 1]
-            if r > 0.0 and s > 0.0:
-                x = (r / s - 1.0) * inv_gamma
-                if x > 0.0:
-                    e = math.exp(-x)
-                    F[i] = r * (e / (1.0 + e))
-                else:
-                    F[i] = r / (1.0 + math.exp(x))
-            else:
-                F[i] = 0.0
+        _flux_fermi(rho, F, inv_gamma)
+
+
+@_jit
+def update_pass(rho, F, D, count_bad):
+    """``rho += D (F[1:] - F[:-1])`` in place, the update of Eq. (10).
+
+    Returns the number of updated sites outside ``[-RANGE_TOL, 1 + RANGE_TOL]`` or not
+    finite when ``count_bad`` is true (a vectorised count), else 0.
+    """
+    prefer_wide_vectors()
+    L = rho.shape[0]
+    if count_bad:
+        nbad = 0
+        for i in range(L):
+            v = rho[i] + D * (F[i + 1] - F[i])
+            rho[i] = v
+            nbad += 0 if (v >= _LO) & (v <= _HI) else 1
+        return nbad
+    for i in range(L):
+        rho[i] = rho[i] + D * (F[i + 1] - F[i])
+    return 0
 
 
 @_jit
 def step_once(rho, F, D, inv_gamma, law):
-    """One step of Eq. (10) on one profile, in place."""
-    _fluxes(rho, F, inv_gamma, law)
-    for i in range(rho.shape[0]):
-        rho[i] = rho[i] + D * (F[i + 1] - F[i])
+    """One step of Eq. (10) on one profile ``rho[L]``, in place (``F[L + 1]`` is scratch)."""
+    prefer_wide_vectors()
+    flux_pass(rho, F, inv_gamma, law)
+    update_pass(rho, F, D, False)
 
 
 @_jit
 def _first_bad_site(rho):
     for i in range(rho.shape[0]):
         r = rho[i]
-        if not (r >= -RANGE_TOL and r <= 1.0 + RANGE_TOL):
+        if not (r >= _LO and r <= _HI):
             return i
     return -1
 
@@ -89,12 +163,11 @@ def _first_bad_site(rho):
 @_jit
 def _advance_one(rho, F, nsteps, D, inv_gamma, law, check_range):
     """Advance one profile by ``nsteps``; return (status, step, site) of a failure."""
+    prefer_wide_vectors()
     for k in range(nsteps):
-        step_once(rho, F, D, inv_gamma, law)
-        if check_range:
-            bad = _first_bad_site(rho)
-            if bad >= 0:
-                return 1, k + 1, bad
+        flux_pass(rho, F, inv_gamma, law)
+        if update_pass(rho, F, D, check_range) > 0:
+            return 1, k + 1, _first_bad_site(rho)
     return 0, 0, -1
 
 
@@ -102,14 +175,30 @@ def _advance_one(rho, F, nsteps, D, inv_gamma, law, check_range):
 def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site):
     """Advance every seed of ``rho[n, L]`` by ``nsteps`` steps of Eq. (10), in place.
 
-    Seeds whose ``status`` is already non-zero are skipped. With ``check_range`` every
-    step is checked for densities outside [0, 1] or non-finite; the first failure of a
-    seed sets ``status = 1``, ``bad_step`` (steps into this call) and ``bad_site`` (0-based)
-    and stops that seed.
+    Seeds are spread over numba's threads (``prange``); a seed's result does not depend
+    on the number of threads.
+
+    Parameters
+    ----------
+    rho : ndarray, shape (n, L), float64, C-contiguous
+        Profiles, advanced in place.
+    nsteps : int
+        Number of steps of Eq. (10).
+    D, gamma : float
+        Model parameters.
+    law : int
+        :data:`EXPONENTIAL` or :data:`FERMI` (see :data:`LAW_CODES`).
+    check_range : bool
+        Check every step for densities outside [0, 1] (beyond :data:`RANGE_TOL`) or not
+        finite; the first failure of a seed sets ``status = 1``, ``bad_step`` (steps into
+        this call) and ``bad_site`` (0-based) and stops that seed.
+    status, bad_step, bad_site : ndarray, shape (n,), int64
+        Per-seed outcome; seeds whose ``status`` is already non-zero are skipped.
     """
     n, L = rho.shape
     inv_gamma = 1.0 / gamma
     for j in nb.prange(n):
+        prefer_wide_vectors()
         if status[j] != 0:
             continue
         F = np.empty(L + 1)
@@ -142,26 +231,26 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
     The gap is rho(b) - rho(b+1) at the interface b (top-most site above ``threshold``).
     The origin is the first step t >= 1 with gap(t - 1) < gap_threshold <= gap(t); the
     state is left at that step and ``t_origin`` set. A seed that does not reach it within
-    ``max_steps`` gets ``status = 2``.
+    ``max_steps`` gets ``status = 2``. Steps are those of :func:`advance` (Eq. (10)).
     """
     n, L = rho.shape
     inv_gamma = 1.0 / gamma
     for j in nb.prange(n):
+        prefer_wide_vectors()
         r = rho[j]
         F = np.empty(L + 1)
         prev = _interface_gap(r, threshold)[1]
         t = 0
         found = False
         while t < max_steps:
-            step_once(r, F, D, inv_gamma, law)
+            flux_pass(r, F, inv_gamma, law)
+            nbad = update_pass(r, F, D, check_range)
             t += 1
-            if check_range:
-                bad = _first_bad_site(r)
-                if bad >= 0:
-                    status[j] = 1
-                    bad_step[j] = t
-                    bad_site[j] = bad
-                    break
+            if nbad > 0:
+                status[j] = 1
+                bad_step[j] = t
+                bad_site[j] = _first_bad_site(r)
+                break
             g = _interface_gap(r, threshold)[1]
             if prev < gap_threshold <= g:
                 found = True

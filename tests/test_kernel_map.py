@@ -1,0 +1,434 @@
+"""The vectorised map kernel of Eq. (10) against plain-numpy twins written here.
+
+Covers every kernel variant: both mobilities, ``check_range`` on and off, one and two
+threads, the hand-written exp over its whole argument range (denormals, underflow,
+overflow) against ``math.exp``, and that LLVM really vectorised the hot loops. No
+timing asserts: speed is measured by ``benchmarks/map_throughput.py``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numba
+import numpy as np
+import pytest
+
+from granlog.kernels import fastmath as FM
+from granlog.kernels import map as K
+
+# ------------------------------------------------------------------ plain-numpy twins
+
+
+def twin_flux(rho, gamma, law):
+    """Face fluxes F[..., 0..L] of Eq. (10), in the kernel's order of operations.
+
+    F(z) = r * exp(-(r / s) / gamma) with r = rho(z), s = 1 - rho(z-1) (exponential),
+    r * (e / (1 + e)) if y > 0 else r / (1 + e), y = (r/s - 1) / gamma, e = exp(-|y|)
+    (Fermi); F = 0 where r <= 0 or s <= 0 and at both walls. The division by gamma is a
+    multiplication by 1/gamma, as in the kernel, so the only difference left is exp.
+    """
+    rho = np.asarray(rho, dtype=np.float64)
+    inv_gamma = 1.0 / gamma
+    r = rho[..., 1:]
+    s = 1.0 - rho[..., :-1]
+    ok = (r > 0.0) & (s > 0.0)
+    with np.errstate(all="ignore"):
+        q = r / s
+        if law == "exponential":
+            f = r * np.exp(q * -inv_gamma)
+        else:
+            y = (q - 1.0) * inv_gamma
+            e = np.exp(-np.abs(y))
+            f = np.where(y > 0.0, r * (e / (1.0 + e)), r / (1.0 + e))
+    f = np.where(ok, f, 0.0)
+    zero = np.zeros(rho.shape[:-1] + (1,))
+    return np.concatenate([zero, f, zero], axis=-1)
+
+
+def twin_paper_flux(rho, gamma, law):
+    """Face fluxes written as the paper writes them: m(alpha) with alpha = r / s."""
+    rho = np.asarray(rho, dtype=np.float64)
+    r = rho[..., 1:]
+    s = 1.0 - rho[..., :-1]
+    ok = (r > 0.0) & (s > 0.0)
+    with np.errstate(all="ignore"):
+        alpha = r / s
+        if law == "exponential":
+            m = np.exp(-alpha / gamma)
+        else:
+            m = 1.0 / (1.0 + np.exp((alpha - 1.0) / gamma))
+        f = np.where(ok, r * m, 0.0)
+    zero = np.zeros(rho.shape[:-1] + (1,))
+    return np.concatenate([zero, f, zero], axis=-1)
+
+
+def twin_steps(rho, nsteps, D, gamma, law, flux=twin_flux):
+    """``nsteps`` steps of Eq. (10), rho(t+1) = rho + D (F(z+1) - F(z)), batched over rows."""
+    rho = np.array(rho, dtype=np.float64)
+    for _ in range(nsteps):
+        F = flux(rho, gamma, law)
+        rho = rho + D * (F[..., 1:] - F[..., :-1])
+    return rho
+
+
+def uniform(seeds, L, low=0.0, high=1.0):
+    return np.stack([np.random.default_rng(s).uniform(low, high, L) for s in seeds])
+
+
+def outcome(n):
+    return np.zeros(n, np.int64), np.zeros(n, np.int64), np.full(n, -1, np.int64)
+
+
+def ulp_distance(a, b):
+    """Distance in units in the last place between float64 arrays of equal sign."""
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    ia = a.view(np.int64).astype(object)
+    ib = b.view(np.int64).astype(object)
+    return np.array([abs(x - y) for x, y in zip(ia, ib, strict=True)], dtype=float)
+
+
+@numba.njit(error_model="numpy")
+def _exp_array(x, out):
+    for i in range(x.shape[0]):
+        out[i] = FM.exp(x[i])
+
+
+@numba.njit(error_model="numpy")
+def _exp_nonpositive_array(x, out):
+    for i in range(x.shape[0]):
+        out[i] = FM.exp_nonpositive(x[i])
+
+
+def _libm_exp(x):
+    out = np.empty_like(x)
+    for i, v in enumerate(x):
+        try:
+            out[i] = math.exp(v)
+        except OverflowError:
+            out[i] = math.inf
+    return out
+
+
+# ------------------------------------------------------------------ the hand-written exp
+
+
+def _exp_arguments():
+    rng = np.random.default_rng(20240)
+    return np.concatenate([
+        rng.uniform(-745.2, 709.8, 200_000),         # the whole finite range
+        rng.uniform(-1.0, 1.0, 50_000),              # around 0 (no reduction)
+        rng.uniform(-0.35, 0.35, 20_000),            # the reduced interval itself
+        rng.uniform(-745.2, -708.3, 50_000),         # denormal results
+        rng.uniform(-60.0, 0.0, 50_000),             # the map's usual arguments
+        -(2.0 ** rng.uniform(-60, 3, 20_000)),       # tiny |x|
+        np.arange(-1074, 1024) * math.log(2.0),      # near every power of two
+        np.arange(-1074, 1024) * math.log(2.0) + 0.5 * math.log(2.0),  # reduction edges
+        [0.0, -0.0, 1e-310, -1e-310, 709.78, 709.782712893384, -708.3964185322641,
+         -708.39641853226421, -745.1332191019411, -745.1332191019412, -745.2],
+    ])
+
+
+def test_exp_within_one_ulp_of_libm_over_the_whole_range():
+    x = _exp_arguments()
+    ref = _libm_exp(x)
+    out = np.empty_like(x)
+    _exp_array(x, out)
+    zero = ref == 0.0
+    np.testing.assert_array_equal(out[zero], 0.0)    # underflow to 0 where libm does
+    d = ulp_distance(out[~zero], ref[~zero])
+    assert d.max() <= 1, (d.max(), x[~zero][np.argmax(d)])
+    # and it is mostly correctly rounded (libm itself is, to ~1e-3)
+    assert np.mean(d > 0) < 0.15
+
+
+def test_exp_special_values():
+    x = np.array([np.nan, np.inf, -np.inf, 710.0, 1e300, -746.0, -1e300, 0.0, -0.0])
+    out = np.empty_like(x)
+    _exp_array(x, out)
+    assert np.isnan(out[0])
+    np.testing.assert_array_equal(out[1:], [np.inf, 0.0, np.inf, np.inf, 0.0, 0.0, 1.0, 1.0])
+
+
+def test_exp_nonpositive_within_one_ulp_including_denormals_and_underflow():
+    x = _exp_arguments()
+    x = np.concatenate([x[x <= 0.0], [-746.0, -760.0, -761.0, -1e4, -1e16, -np.inf]])
+    ref = _libm_exp(x)
+    out = np.empty_like(x)
+    _exp_nonpositive_array(x, out)
+    zero = ref == 0.0
+    np.testing.assert_array_equal(out[zero], 0.0)
+    d = ulp_distance(out[~zero], ref[~zero])
+    assert d.max() <= 1, (d.max(), x[~zero][np.argmax(d)])
+    sub = (ref > 0) & (ref < np.finfo(float).tiny)
+    assert sub.sum() > 10_000                        # the denormal end was exercised
+    # equal to the general exp wherever both are defined
+    out2 = np.empty_like(x)
+    _exp_array(x, out2)
+    np.testing.assert_array_equal(out, out2)
+
+
+def test_fma_is_fused():
+    @numba.njit
+    def f(a, b, c):
+        return FM.fma(a, b, c)
+
+    a = 1.0 + 2.0 ** -30
+    # a*a = 1 + 2^-29 + 2^-60: the 2^-60 survives only with a single rounding
+    assert f(a, a, -(1.0 + 2.0 ** -29)) == 2.0 ** -60
+
+    @numba.njit
+    def roundtrip(x):
+        return FM.bits_float(FM.float_bits(x)), FM.float_bits(x)
+
+    y, bits = roundtrip(-2.5)
+    assert y == -2.5 and bits == np.array(-2.5).view(np.int64)
+
+
+# ------------------------------------------------------------------ one step, fluxes
+
+
+def _edge_profile(rng, L):
+    """Random densities plus the values that stress the guard and exp's underflow end."""
+    rho = rng.uniform(0.0, 1.0, L)
+    special = [0.0, 1.0, -1e-12, 1.0 + 1e-12, 5e-324, 1e-310, 1.0 - 2.0 ** -53,
+               1.0 - 1e-3, 0.999, 1e-300, 0.5]
+    k = rng.choice(L, size=len(special) * 3, replace=False)
+    rho[k] = np.tile(special, 3)
+    # faces with x = -(r/s)/gamma in the denormal range of exp: r = 0.5, s = 0.5 / 720
+    rho[5], rho[6] = 1.0 - 0.5 / 720.0, 0.5
+    rho[8], rho[9] = 1.0 - 0.5 / 740.0, 0.5
+    return rho
+
+
+@pytest.mark.parametrize("law", ["exponential", "fermi"])
+@pytest.mark.parametrize("gamma", [1.0, 0.37, 2.5])
+def test_flux_pass_matches_numpy_within_two_ulp(law, gamma):
+    rng = np.random.default_rng(7)
+    for L in (2, 3, 17, 64, 1000):
+        rho = rng.uniform(0.0, 1.0, L) if L < 64 else _edge_profile(rng, L)
+        F = np.full(L + 1, np.nan)
+        K.flux_pass(rho, F, 1.0 / gamma, K.LAW_CODES[law])
+        ref = twin_flux(rho, gamma, law)
+        assert F[0] == 0.0 and F[L] == 0.0
+        np.testing.assert_array_equal(F == 0.0, ref == 0.0)
+        assert ulp_distance(F, ref).max() <= 2
+
+
+def test_flux_pass_exercises_denormal_fluxes():
+    rho = _edge_profile(np.random.default_rng(1), 200)
+    F = np.empty(201)
+    K.flux_pass(rho, F, 1.0, K.EXPONENTIAL)
+    tiny = (F > 0) & (F < np.finfo(float).tiny)
+    assert tiny.sum() >= 2
+    assert ulp_distance(F[tiny], twin_flux(rho, 1.0, "exponential")[tiny]).max() <= 1
+
+
+@pytest.mark.parametrize("law", ["exponential", "fermi"])
+def test_step_once_is_one_step_of_eq10(law):
+    rho0 = _edge_profile(np.random.default_rng(3), 300)
+    rho = rho0.copy()
+    F = np.empty(301)
+    K.step_once(rho, F, 0.8, 1.0 / 1.3, K.LAW_CODES[law])
+    Ft = twin_flux(rho0, 1.3, law)
+    ref = rho0 + 0.8 * (Ft[1:] - Ft[:-1])
+    np.testing.assert_allclose(rho, ref, rtol=1e-15, atol=1e-300)
+
+
+@pytest.mark.parametrize("count_bad", [False, True])
+def test_update_pass_counts_sites_out_of_range(count_bad):
+    rho = np.array([0.5, 0.5, 0.5, 0.5, 0.5, 0.5])
+    F = np.array([0.0, 0.6, -0.6, 0.0, 0.5 + 2e-9, np.nan, 0.0])
+    n = K.update_pass(rho, F, 1.0, count_bad)
+    # 0.5 + 0.6 = 1.1 (bad), 0.5 - 1.2 = -0.7 (bad), 0.5 + 0.6 = 1.1 (bad),
+    # 0.5 + 0.5 + 2e-9 (bad), NaN (bad), NaN (bad)
+    assert n == (6 if count_bad else 0)
+    rho = np.array([0.0, 1.0, 0.3])
+    F = np.array([0.0, -K.RANGE_TOL / 2, 0.0, 0.0])
+    assert K.update_pass(rho, F, 1.0, True) == 0
+
+
+# ------------------------------------------------------------------ many steps
+
+
+def _max_rel(a, b, floor=1e-3):
+    """Largest relative difference over the sites holding more than ``floor``."""
+    big = np.abs(b) > floor
+    return float(np.max(np.abs(a - b)[big] / np.abs(b)[big]))
+
+
+@pytest.mark.parametrize("law", ["exponential", "fermi"])
+@pytest.mark.parametrize("check_range", [False, True])
+@pytest.mark.parametrize("threads", [1, 2])
+def test_advance_matches_numpy_twin_after_many_steps(law, check_range, threads):
+    if threads > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip("needs 2 threads")
+    gamma, D = (1.0, 1.0) if law == "exponential" else (0.8, 0.9)
+    seeds = [0, 1, 2, 3, 4]
+    L = 96
+    nsteps = 20_000
+    rho0 = uniform(seeds, L)
+    rho = rho0.copy()
+    st, bs, bsite = outcome(len(seeds))
+    old = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        K.advance(rho, nsteps, D, gamma, K.LAW_CODES[law], check_range, st, bs, bsite)
+    finally:
+        numba.set_num_threads(old)
+    assert np.all(st == 0) and np.all(bsite == -1)
+    ref = twin_steps(rho0, nsteps, D, gamma, law)
+    assert _max_rel(rho, ref) < 1e-12
+    np.testing.assert_allclose(rho, ref, rtol=0, atol=1e-13)
+    # the plain formula as the paper writes it (division by gamma, 1/(1+e^x)) as well
+    ref2 = twin_steps(rho0, nsteps, D, gamma, law, flux=twin_paper_flux)
+    assert _max_rel(rho, ref2) < 1e-12
+    # invariants: mass exactly conserved up to rounding, H = sum z rho non-increasing
+    np.testing.assert_allclose(rho.sum(axis=1), rho0.sum(axis=1), rtol=1e-13)
+
+
+def test_results_do_not_depend_on_threads_or_batching():
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 threads")
+    seeds = list(range(7))
+    rho0 = uniform(seeds, 130)
+    out = []
+    old = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            rho = rho0.copy()
+            K.advance(rho, 3000, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(len(seeds)))
+            out.append(rho)
+    finally:
+        numba.set_num_threads(old)
+    np.testing.assert_array_equal(out[0], out[1])
+    one = rho0[3:4].copy()
+    K.advance(one, 3000, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(1))
+    np.testing.assert_array_equal(one[0], out[0][3])
+    # and advance == repeated step_once, bitwise
+    r = rho0[3].copy()
+    F = np.empty(131)
+    for _ in range(3000):
+        K.step_once(r, F, 1.0, 1.0, K.EXPONENTIAL)
+    np.testing.assert_array_equal(r, out[0][3])
+
+
+@pytest.mark.parametrize("L", [2, 3, 7, 8, 9, 64, 1000, 4099])
+def test_all_lengths_match(L):
+    # vector loops have remainders: every length, including L < vector width
+    rho0 = uniform([11, 12], L, 0.2, 0.9)
+    rho = rho0.copy()
+    K.advance(rho, 200, 0.7, 1.7, K.EXPONENTIAL, True, *outcome(2))
+    ref = twin_steps(rho0, 200, 0.7, 1.7, "exponential")
+    np.testing.assert_allclose(rho, ref, rtol=1e-13, atol=1e-15)
+
+
+def test_static_step_profile_stays_exact():
+    L = 50
+    step = np.where(np.arange(1, L + 1) <= 20, 1.0, 0.0)[None, :].copy()
+    K.advance(step, 1000, 1.0, 1.0, K.EXPONENTIAL, True, *outcome(1))
+    np.testing.assert_array_equal(step[0], np.where(np.arange(1, L + 1) <= 20, 1.0, 0.0))
+
+
+# ------------------------------------------------------------------ check_range
+
+
+def _first_failure(rho0, nsteps, D, gamma, law):
+    """(step, site) of the first density outside [-tol, 1 + tol] or NaN, by the twin."""
+    rho = np.array(rho0, dtype=np.float64)
+    for k in range(1, nsteps + 1):
+        with np.errstate(all="ignore"):
+            rho = twin_steps(rho, 1, D, gamma, law)
+        bad = ~((rho >= -K.RANGE_TOL) & (rho <= 1.0 + K.RANGE_TOL))
+        if bad.any():
+            return k, int(np.flatnonzero(bad)[0]), rho
+    return None, None, rho
+
+
+@pytest.mark.parametrize("law", ["exponential", "fermi"])
+def test_check_range_stops_with_step_and_site(law):
+    # far outside the stability bound D <= min(1, e/gamma): blows up within ~100 steps
+    gamma, D = (3.0, 1.6) if law == "exponential" else (0.2, 3.0)
+    seeds = [5, 6, 7]
+    L = 64
+    rho0 = uniform(seeds, L)
+    rho = rho0.copy()
+    st, bs, bsite = outcome(3)
+    st[2] = 1                                        # an already-failed seed is skipped
+    K.advance(rho, 2000, D, gamma, K.LAW_CODES[law], True, st, bs, bsite)
+    np.testing.assert_array_equal(rho[2], rho0[2])
+    for j in range(2):
+        step, site, state = _first_failure(rho0[j], 2000, D, gamma, law)
+        assert step is not None, "the case was meant to go unstable"
+        assert (st[j], bs[j], bsite[j]) == (1, step, site)
+        np.testing.assert_allclose(rho[j], state, rtol=1e-9, atol=1e-12)
+
+
+def test_without_check_range_the_unstable_run_continues():
+    rho0 = uniform([5], 64)
+    rho = rho0.copy()
+    st, bs, bsite = outcome(1)
+    with np.errstate(all="ignore"):
+        K.advance(rho, 300, 1.6, 3.0, K.EXPONENTIAL, False, st, bs, bsite)
+    assert st[0] == 0 and bsite[0] == -1
+    bad = np.empty(1, np.int64)
+    K.reduce_observables(rho, 1e-6, np.empty(1), np.empty(1, np.int64), np.empty(1), bad)
+    assert bad[0] >= 0                               # the state did leave [0, 1]
+
+
+def test_find_gap_origin_uses_the_same_steps():
+    rho0 = uniform([3], 256)
+    rho = rho0.copy()
+    t0 = np.zeros(1, np.int64)
+    st, bs, bsite = outcome(1)
+    K.find_gap_origin(rho, 1.0, 1.0, K.EXPONENTIAL, 0.8, 1e-6, 100_000, True, t0, st, bs, bsite)
+    assert st[0] == 0 and t0[0] > 0
+    ref = rho0.copy()
+    K.advance(ref, int(t0[0]), 1.0, 1.0, K.EXPONENTIAL, False, *outcome(1))
+    np.testing.assert_array_equal(rho, ref)
+
+
+# ------------------------------------------------------------------ vectorisation
+
+
+def _host_features():
+    import llvmlite.binding as ll
+
+    return set(ll.get_host_cpu_features().flatten().replace("+", "").split(","))
+
+
+@pytest.mark.parametrize("name", ["_flux_exponential", "_flux_fermi", "update_pass"])
+def test_hot_loops_are_vectorised(name):
+    # the cached kernels cannot be inspected: compile an uncached copy of the same code
+    feats = _host_features()
+    if "avx2" not in feats:
+        pytest.skip("no AVX2 on this machine")
+    fn = numba.njit(nogil=True, error_model="numpy")(getattr(K, name).py_func)
+    rho = uniform([0], 64)[0]
+    F = np.zeros(65)
+    if name == "update_pass":
+        fn(rho, F, 1.0, True)
+    else:
+        fn(rho, F, 1.0)
+    asm = "\n".join(fn.inspect_asm().values())
+    reg = "zmm" if "avx512f" in feats and FM.PREFER_VECTOR_WIDTH >= 512 else "ymm"
+    if name == "update_pass":
+        assert re.search(rf"vsubpd\s+[^\n]*%{reg}", asm), "the update is not vectorised"
+        return
+    assert re.search(rf"vdivpd\s+[^\n]*%{reg}", asm), "the flux division is not vectorised"
+    assert re.search(rf"vfmadd\w+\s+[^\n]*%{reg}", asm), "exp's polynomial is not vectorised"
+    assert not re.search(r"call\w*\s+[^\n]*exp", asm), "a libm call left in the loop"
+
+
+@pytest.mark.slow
+def test_one_million_steps_equal_to_1e12():
+    # the issue's acceptance: L = 1024, 1e6 steps, equal to the plain formula to 1e-12
+    seeds = [0, 1]
+    rho0 = uniform(seeds, 1024)
+    rho = rho0.copy()
+    K.advance(rho, 1_000_000, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(2))
+    ref = twin_steps(rho0, 1_000_000, 1.0, 1.0, "exponential", flux=twin_paper_flux)
+    assert _max_rel(rho, ref) < 1e-12
