@@ -602,26 +602,47 @@ def extremes(*, quick=False):
 
 
 def _ode_extreme(quick):
+    """solver = "ode" to t = 1e12 through run(); if run() fails, the solver alone."""
+    from . import Scene
+    from .initial import initial_profiles
     from .solvers import get_solver
 
     setup = "solver = 'ode', L = 16, gamma = 1, 2 seeds, t = 1e12"
+    expect = "invariants, finite, reaches t = 1e12"
     try:
-        get_solver("ode")
+        solve = get_solver("ode")
     except NotImplementedError as exc:
-        return _row("ode to t = 1e12", setup, "invariants, finite, reaches t = 1e12",
-                    f"skipped: {exc}", "skipped",
+        return _row("ode to t = 1e12", setup, expect, f"skipped: {exc}", "skipped",
                     "granlog.get_solver('ode') raises NotImplementedError in this version")
+    kw = {"L": 16, "seeds": 2, "solver": "ode", "t_max": 1e12, "n_times": 25, "profiles": True}
     w = []
     t0 = time.perf_counter()
     try:
-        ds = _run(w, L=16, seeds=2, solver="ode", t_max=1e12, n_times=25, profiles=True)
-    except Exception as exc:  # noqa: BLE001 (recorded)
-        return _row("ode to t = 1e12", setup, "invariants, finite, reaches t = 1e12",
-                    f"{type(exc).__name__}: {exc}", "fail")
+        ds = _run(w, **kw)
+    except Exception as exc:  # noqa: BLE001 (recorded; then try the solver on its own)
+        failure = f"{type(exc).__name__}: {exc}"
+        scene = Scene(**kw)
+        try:
+            res = solve(scene, initial_profiles(scene), scene.output_times(),
+                        seeds=scene.seed_list)
+        except Exception as exc2:  # noqa: BLE001 (recorded)
+            return _row("ode to t = 1e12", setup, expect,
+                        f"run(): {failure}; solver: {type(exc2).__name__}: {exc2}", "fail")
+        prof = res.rho
+        merr = float(np.max(np.abs(prof.sum(-1) - res.mass[:, None]) / res.mass[:, None]))
+        good = (np.isfinite(prof).all() and prof.min() >= 0 and prof.max() <= 1 + 1e-12
+                and merr < 1e-10 and res.time[-1] >= 1e12)
+        return _row("ode to t = 1e12", setup, expect,
+                    {"t_reached": float(res.time[-1]), "mass_error": merr,
+                     "rho_min": float(prof.min()), "rho_max": float(prof.max()),
+                     "density_end": float(res.density[0, -1]),
+                     "wall_s": time.perf_counter() - t0},
+                    "issue" if good else "fail",
+                    f"the solver alone passes, but run() fails: {failure}")
     ok, inv = _invariants(ds, tol_mass=1e-10)
     reached = float(ds["time"].values[-1])
     ok = ok and reached >= 1e12 and not w
-    return _row("ode to t = 1e12", setup, "invariants, finite, reaches t = 1e12",
+    return _row("ode to t = 1e12", setup, expect,
                 {**inv, "t_reached": reached, "wall_s": time.perf_counter() - t0,
                  "density_end": float(ds["density"].values[0, -1]), "warnings": len(w)},
                 "pass" if ok else "fail")
