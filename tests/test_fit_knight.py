@@ -58,10 +58,11 @@ def test_recovers_parameters_with_calibrated_errors():
     assert "[[Variables]]" in str(f["report"].values[0])
 
 
-def test_eager_and_dask_chunked_are_identical():
-    ds = synthetic_run(7, seed=2)
+@pytest.mark.parametrize("n_seeds, chunks", [(7, {"seed": 3, "time": 20}), (64, {"seed": 8})])
+def test_eager_and_dask_chunked_are_identical(n_seeds, chunks):
+    ds = synthetic_run(n_seeds, seed=2)
     eager = fit_knight(ds)
-    lazy = fit_knight(ds.chunk({"seed": 3, "time": 20}))  # time is rechunked to one chunk
+    lazy = fit_knight(ds.chunk(chunks))  # a chunked time axis is merged into one chunk
     assert lazy["value"].chunks is not None  # lazy until computed
     same(eager, lazy.compute())
 
