@@ -410,9 +410,9 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
                                                restarts, fit_kws, errors)
     else:
         res, wattrs, ctx = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors)
+    res = res.compute()  # one Dask graph: every law, window and chunk in parallel
     res = _criteria(res)
     res = _verdict(res, ensemble_dim)
-    res = res.compute()
     res = _endpoints(res, ctx)
     attrs = {
         "granlog_kind": "compare",

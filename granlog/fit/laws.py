@@ -563,7 +563,8 @@ class StepProfileModel(_Law):
     """lmfit Model of :func:`step_profile`, Eq. (14) with Eq. (13), the interface fitted.
 
     ``threshold``: a site counts as occupied when rho > threshold (the run's
-    ``interface_threshold``); the guess starts ``b`` at the top-most occupied site.
+    ``interface_threshold``) and rho > 5% of the densest site; the guess starts ``b``
+    at the top-most occupied site.
     """
 
     _var = "z"
@@ -583,7 +584,8 @@ class StepProfileModel(_Law):
         (sites 2 .. top - 3, the top being the top-most occupied site), then ``b`` from
         the filling of the top site: ``b = top - 1 + rho(top) / rho_p(top)``."""
         z, y = _finite(self._x(z, kwargs), data)
-        occ = z[y > self.threshold]
+        # occupied: above the run's threshold and above 5% of the densest site (noise-proof)
+        occ = z[y > max(self.threshold, 0.05 * float(np.max(y, initial=0.0)))]
         top = float(occ.max()) if occ.size else float(z.max())
         bulk = (z >= 2) & (z <= top - 3)
         if bulk.sum() < 3:

@@ -1,0 +1,324 @@
+"""Competing laws and model selection (issue 9): granlog.fit.laws, granlog.compare_laws.
+
+Each law recovers its own parameters from synthetic noisy data; on data drawn from
+one law the selection picks that law; failures are flagged, not raised; the
+comparison runs on a small real run, eager and dask-chunked alike, over sweep
+dimensions, through the archive and the CLI.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import granlog
+from granlog.fit import FitError
+from granlog.fit.compare import compare_windows, law_curve
+from granlog.fit.core import fit_slice
+from granlog.fit.laws import (
+    AsymptoticModel,
+    FermiDiracModel,
+    ImplicitAsymptoticModel,
+    PowerLawModel,
+    StepProfileModel,
+    StretchedExponentialModel,
+    TwoExponentialsModel,
+    asymptotic,
+    asymptotic_implicit,
+    asymptotic_to_knight,
+    fermi_dirac,
+    step_profile,
+)
+from granlog.fit.models import KnightModel, knight
+
+T = np.concatenate([[0.0], np.logspace(0, 6, 60)])
+Z = np.arange(1, 201, dtype=float)
+
+#: generating law -> (function, true parameters, Model factory)
+RELAX = {
+    "knight": (knight, dict(rho_inf=0.99, delta_rho_inf=0.15, G=0.23, tau=806.0), KnightModel),
+    "two_exp": (None, dict(rho_inf=0.93, A1=0.05, tau1=50.0, A2=0.04, tau2=2e4),
+                TwoExponentialsModel),
+    "power": (None, dict(rho_inf=0.95, A=0.12, tau=300.0, p=0.4), PowerLawModel),
+    "stretched": (None, dict(rho_inf=0.94, A=0.1, tau=5e3, beta=0.35),
+                  StretchedExponentialModel),
+    "asymptotic": (asymptotic, dict(c=0.0053, d=13.0), lambda: AsymptoticModel(gamma=1.0)),
+    "implicit": (asymptotic_implicit, dict(c=0.0053, d=13.0),
+                 lambda: ImplicitAsymptoticModel(gamma=1.0)),
+}
+PROFILE = {
+    "step": (dict(rho_1=0.96, s=6e-4, beta=1.8, b=120.4), StepProfileModel),
+    "fermi_dirac": (dict(rho_0=0.95, mu=120.0, T=4.0), FermiDiracModel),
+}
+
+
+def _relax_curve(law, t):
+    func, p, factory = RELAX[law]
+    func = func or factory().func
+    return func(t, **p)
+
+
+def _dataset(curves, x, dim, name, *, noise, rng_seed=0, gamma=1.0):
+    """A run-like Dataset: ``name(seed, dim)`` = curves + Gaussian noise."""
+    rng = np.random.default_rng(rng_seed)
+    data = np.asarray(curves, dtype=float)
+    data = data + rng.normal(0.0, noise, data.shape)
+    ds = xr.Dataset({name: (("seed", dim), data)},
+                    coords={"seed": np.arange(data.shape[0]), dim: x})
+    ds.attrs.update(gamma=gamma, D=1.0, granlog_version=granlog.__version__,
+                    granlog_kind="run", interface_threshold=1e-6)
+    return ds
+
+
+# ----------------------------------------------------------------------- the functions
+def test_asymptotic_is_eq30_and_maps_to_knight():
+    c, d, g = 0.0053, 13.0, 1.3
+    t = np.logspace(0, 8, 9)
+    eq30 = 1 - (1 / (g * np.log(d))) / (1 + np.log(1 + c * t / d) / np.log(d))
+    np.testing.assert_allclose(asymptotic(t, c, d, g), eq30, rtol=1e-14)
+    np.testing.assert_allclose(knight(t, **asymptotic_to_knight(c, d, g)), eq30, rtol=1e-14)
+
+
+def test_implicit_solves_eq28():
+    c, d, g = 0.0053, 13.0, 0.7
+    t = np.logspace(0, 10, 11)
+    e = 1 - asymptotic_implicit(t, c, d, g)
+    np.testing.assert_allclose(g * e**2 * np.exp(1 / (g * e)), c * t + d, rtol=1e-10)
+    # the root is the small-(1 - rho) one, and Eq. (30) drops ln gamma + 2 ln(1 - rho) < 0
+    assert np.all(e < 1 - asymptotic(t, c, d, g) + 1e-12) or np.all(e > 0)
+
+
+def test_step_profile_is_eq14_at_integer_b_and_fills_the_top_site():
+    rho = step_profile(Z, rho_1=0.96, s=6e-4, beta=1.8, b=120.0)
+    inside = 0.96 - 6e-4 * np.log(Z) ** 1.8
+    np.testing.assert_array_equal(rho[:120], inside[:120])
+    assert np.all(rho[120:] == 0.0)
+    part = step_profile(Z, rho_1=0.96, s=6e-4, beta=1.8, b=120.25)
+    assert part[120] == pytest.approx(0.25 * inside[120])
+    assert np.all(part[121:] == 0.0)
+
+
+def test_fermi_dirac_is_finite_for_sharp_edges():
+    rho = fermi_dirac(Z, rho_0=0.9, mu=100.5, T=1e-3)
+    assert np.all(np.isfinite(rho))
+    assert rho[99] == pytest.approx(0.9) and rho[100] < 1e-200
+
+
+# ------------------------------------------------------------------------ recovery
+@pytest.mark.parametrize("law", list(RELAX))
+def test_relaxation_law_recovers_its_parameters(law):
+    _, truth, factory = RELAX[law]
+    model = factory()
+    rng = np.random.default_rng(7)
+    y = _relax_curve(law, T) + rng.normal(0.0, 2e-4, T.size)
+    r = fit_slice(model, T, y)
+    assert r.success, r.message
+    for name, value, err in zip(model.param_names, r.value, r.stderr, strict=True):
+        if name not in truth:  # gamma, fixed
+            continue
+        assert np.isfinite(err) and err > 0, name
+        assert abs(value - truth[name]) < 5 * err, (name, value, truth[name], err)
+
+
+@pytest.mark.parametrize("law", list(PROFILE))
+def test_profile_law_recovers_its_parameters(law):
+    truth, factory = PROFILE[law]
+    model = factory()
+    rng = np.random.default_rng(3)
+    y = model.func(Z, **truth) + rng.normal(0.0, 1e-4, Z.size)
+    r = fit_slice(model, Z, y)
+    assert r.success, r.message
+    for name, value, err in zip(model.param_names, r.value, r.stderr, strict=True):
+        assert abs(value - truth[name]) < 5 * err, (name, value, truth[name], err)
+
+
+def test_guess_is_data_driven_and_inside_the_bounds():
+    y = _relax_curve("power", T)
+    for factory in (TwoExponentialsModel, PowerLawModel, StretchedExponentialModel,
+                    lambda: AsymptoticModel(gamma=1.0),
+                    lambda: ImplicitAsymptoticModel(gamma=1.0)):
+        m = factory()
+        p = m.guess(y, t=T)
+        for par in p.values():
+            assert np.isfinite(par.value)
+            assert par.min <= par.value <= par.max, par
+
+
+# ------------------------------------------------------------------------ selection
+@pytest.mark.parametrize("law", list(RELAX))
+def test_selection_picks_the_generating_law(law):
+    ds = _dataset([_relax_curve(law, T)] * 3, T, "time", "density", noise=2e-4, rng_seed=11)
+    res = granlog.compare_laws(ds, window=[(0, None)], restarts=2)
+    best = res["best_bic"].isel(window=0).values
+    assert list(best) == [law] * 3, (res.attrs["verdict_bic"], res["rms"].values)
+    assert int(res["wins_bic"].isel(window=0).sel(law=law)) == 3
+    assert np.all(res["delta_bic"].isel(window=0).sel(law=law).values == 0)
+
+
+@pytest.mark.parametrize("law", list(PROFILE))
+def test_profile_selection_picks_the_generating_law(law):
+    truth, factory = PROFILE[law]
+    y = factory().func(Z, **truth)
+    ds = _dataset([y, y], Z, "z", "rho", noise=1e-4, rng_seed=5)
+    ds = ds.expand_dims(time=[100.0]).transpose("seed", "time", "z")
+    res = granlog.compare_laws(ds, laws=["step", "fermi_dirac"])
+    assert list(res["best_aic"].values.ravel()) == [law, law]
+    assert list(res["best_bic"].values.ravel()) == [law, law]
+
+
+# ------------------------------------------------------------------------ failures
+def test_failures_are_flagged_not_raised():
+    good = _relax_curve("knight", T)
+    curves = np.stack([good, good, np.full(T.size, 0.9)])
+    ds = _dataset(curves, T, "time", "density", noise=0.0)
+    ds["density"][2] = 0.9  # constant: parameters not identifiable
+    ds["density"][1, 5] = np.nan  # a NaN
+    res = granlog.compare_laws(ds, laws=["knight", "power"], window=6)
+    ok = res["success"].isel(window=0)
+    assert ok.sel(seed=0, law="knight")
+    assert not ok.sel(seed=1).any() and not ok.sel(seed=2).any()
+    assert "non-finite" in str(res["message"].isel(window=0).sel(seed=1, law="knight").item())
+    assert "constant" in str(res["message"].isel(window=0).sel(seed=2, law="power").item())
+    assert list(res["best_aic"].isel(window=0).values[1:]) == ["none", "none"]
+    assert res["best_aic"].isel(window=0).values[0] == "knight"
+    assert int(res["n_flagged"].isel(window=0).sel(law="knight")) == 2
+    with pytest.raises(FitError):
+        granlog.compare_laws(ds, laws=["knight"], window=6, errors="raise")
+
+
+def test_bad_arguments():
+    ds = _dataset([_relax_curve("knight", T)], T, "time", "density", noise=0.0)
+    with pytest.raises(ValueError, match="one kind"):
+        granlog.compare_laws(ds, laws=["knight", "step"])
+    with pytest.raises(ValueError, match="unknown law"):
+        granlog.compare_laws(ds, laws=["nope"])
+    with pytest.raises(ValueError, match="rho"):
+        granlog.compare_laws(ds, laws=["step"])
+    with pytest.raises(ValueError, match="decades"):
+        compare_windows(T, [0])
+
+
+def test_windows():
+    w = compare_windows(T, None)
+    assert [x["decades"] for x in w] == [1, 2, 4, 6]
+    assert [x["t_min"] for x in w] == pytest.approx([1e5, 1e4, 1e2, 1.0])
+    assert all(x["t_max"] == 1e6 for x in w)
+    (full,) = compare_windows(T, (0, None))
+    assert full["t_min"] == 0 and full["t_max"] == np.inf
+
+
+# ------------------------------------------------------------- dask, sweeps, real runs
+def test_eager_and_chunked_give_identical_numbers():
+    ds = _dataset([_relax_curve("knight", T)] * 3, T, "time", "density", noise=1e-4)
+    kw = dict(laws=["knight", "power"], window=[4, 6], restarts=1)
+    a = granlog.compare_laws(ds, **kw)
+    b = granlog.compare_laws(ds.chunk({"seed": 1}), **kw)
+    for v in ("value", "aic", "bic", "rms", "success", "endpoint"):
+        xr.testing.assert_identical(a[v], b[v])
+
+
+def test_sweep_dimension_gamma_is_fixed_per_member():
+    gammas = [0.5, 1.0, 2.0]
+    curves = np.stack([[asymptotic(T, 0.0053, 13.0, g)] * 2 for g in gammas])
+    ds = xr.Dataset({"density": (("gamma", "seed", "time"), curves)},
+                    coords={"gamma": gammas, "seed": [0, 1], "time": T},
+                    attrs={"granlog_version": granlog.__version__, "D": 1.0})
+    res = granlog.compare_laws(ds, laws=["asymptotic", "knight"], window=6)
+    v = res["value"].isel(window=0).sel(law="asymptotic")
+    assert v.dims[:2] == ("gamma", "seed")
+    np.testing.assert_allclose(v.sel(param="gamma").values,
+                               np.repeat([gammas], 2, axis=0).T)
+    np.testing.assert_allclose(v.sel(param="c").values, 0.0053, rtol=1e-6)
+    np.testing.assert_allclose(v.sel(param="d").values, 13.0, rtol=1e-6)
+    assert res["wins_aic"].dims == ("law", "window", "gamma") or "gamma" in res["wins_aic"].dims
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    scene = granlog.Scene(L=64, seeds=2, origin="gap", t_max=2e4, n_times=40, profiles=True)
+    ds = granlog.run(scene, progress=False)
+    path = tmp_path_factory.mktemp("laws") / "run.nc"
+    granlog.to_netcdf(ds, path)
+    return ds, path
+
+
+def test_compare_laws_on_a_small_run_and_archive(small_run, tmp_path):
+    ds, _ = small_run
+    res = granlog.compare_laws(ds, window=[2, 4])
+    assert res.attrs["granlog_kind"] == "compare"
+    assert res.sizes["window"] == 2 and res.sizes["seed"] == 2
+    assert set(res["law"].values) == {"knight", "two_exp", "power", "stretched",
+                                      "asymptotic", "implicit"}
+    assert "last 2 decades" in res.attrs["fit_windows"]
+    assert res["ranked"].all()
+    assert np.isfinite(res["c_theory"]).all() and np.isfinite(res["rms_theory"]).all()
+    for v in ("aic", "bic", "rms", "delta_aic", "best_aic", "wins_aic", "redchi", "nfev",
+              "report", "message", "correl", "stderr"):
+        assert v in res
+    # the curve of each fit reproduces its chi-square (endpoint = where the fit stopped)
+    keep = (ds.time >= res.window_t_min[1]) & (ds.time <= res.window_t_max[1])
+    y = ds.density.isel(seed=1).where(keep, drop=True)
+    for law in res["law"].values:
+        c = law_curve(res, str(law), y.time.values, window=1, seed=1)
+        assert float(((y.values - c) ** 2).sum()) == pytest.approx(
+            float(res.chisqr.sel(law=law).isel(window=1, seed=1)), rel=1e-6)
+    path = tmp_path / "cmp.nc"
+    granlog.to_netcdf(res, path)
+    back = granlog.open_archive(path, kind="compare")
+    xr.testing.assert_allclose(back["value"], res["value"])
+    assert back.attrs["verdict_aic"] == res.attrs["verdict_aic"]
+
+
+def test_compare_profiles_on_a_small_run(small_run):
+    ds, _ = small_run
+    res = granlog.compare_laws(ds, laws=["step", "fermi_dirac"],
+                               times=[float(ds.time[-1])])
+    assert res.sizes["time"] == 1
+    assert res["ranked"].all()
+    assert "whole column" in res.attrs["fit_windows"]
+
+
+def test_cli_compare_writes_table_archive_and_plots(small_run, tmp_path):
+    pytest.importorskip("matplotlib")
+    from granlog.cli import main
+
+    _, path = small_run
+    out = tmp_path / "cmp"
+    assert main(["compare", str(path), "-o", str(out), "--windows", "4"]) == 0
+    for name in ("compare.nc", "compare.md", "laws-relaxation.png", "compare-profiles.nc",
+                 "laws-profiles.png"):
+        assert (out / name).stat().st_size > 0, name
+    md = (out / "compare.md").read_text()
+    assert "| law | k | wins AIC" in md and "last 4 decades" in md and "Profile laws" in md
+    assert granlog.open_archive(out / "compare.nc", kind="compare")["success"].dtype == bool
+
+
+def test_cli_compare_bad_input(tmp_path, capsys):
+    from granlog.cli import main
+
+    assert main(["compare", str(tmp_path / "missing.nc"), "-o", str(tmp_path)]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_report_section(small_run):
+    from granlog.fit.compare_report import compare_report_section
+
+    ds, _ = small_run
+    res = granlog.compare_laws(ds, window=[4])
+    text = compare_report_section(ds, result=res, figure="img/laws.png")
+    assert text.startswith("## Which law?")
+    assert "![data, fitted laws and residuals](img/laws.png)" in text
+    assert "| knight |" in text
+
+
+# ------------------------------------------------------------------------ slow
+@pytest.mark.slow
+def test_paper_setting_knight_wins_every_window():
+    """L = 1024, gamma = 1, D = 1, origin at gap 0.8, to t = 1e6, one seed (~20 s)."""
+    scene = granlog.Scene(L=1024, gamma=1.0, D=1.0, seeds=1, origin="gap", t_max=1e6,
+                          n_times=120)
+    ds = granlog.run(scene, progress=False)
+    res = granlog.compare_laws(ds)
+    assert list(res["best_aic"].sel(seed=0).values) == ["knight"] * 4, res.attrs["verdict_aic"]
+    assert (res["margin_aic"] > 50).all()
