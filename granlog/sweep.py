@@ -485,6 +485,24 @@ def _lazy_variable(plan, status, name, meta, sizes, parts, name_of):
     return xr.Variable(plan.dims + vdims, da.block(nest(())), vattrs)
 
 
+#: netCDF-C chunk cache while the archive is written (its default, 64 MiB per variable,
+#: keeps up to that much of the profiles in memory before it reaches the disk).
+WRITE_CACHE = 16 * 2**20
+
+
+@contextmanager
+def _netcdf_chunk_cache(size):
+    """Set netCDF-C's chunk cache for files opened inside (a process-wide setting)."""
+    import netCDF4
+
+    old = netCDF4.get_chunk_cache()
+    netCDF4.set_chunk_cache(size)
+    try:
+        yield
+    finally:
+        netCDF4.set_chunk_cache(*old)
+
+
 # ---------------------------------------------------------------------- running
 @dataclass
 class SweepReport:
@@ -608,8 +626,8 @@ def _stderr_tty():
 
 
 def _read_stored_record(plan, task, store):
-    from .taskstore import REASON_ATTR, SECONDS_ATTR, STATUS_ATTR, read_part_attrs
     from .tasks import TaskRecord
+    from .taskstore import REASON_ATTR, SECONDS_ATTR, STATUS_ATTR, read_part_attrs
 
     attrs = read_part_attrs(store.part(task.name))
     if attrs is None or STATUS_ATTR not in attrs:
@@ -725,7 +743,7 @@ def sweep_to_archive(scene, output, *, client=None, scheduler=None, resume=False
         hist = (f"resumed, {n_stored_before} of {len(plan.tasks)} task(s) from the task store"
                 if n_stored_before else None)
         ds = combine(plan, records, parts, lazy=("rho",), history=hist)
-        with dask.config.set(scheduler="synchronous"):
+        with dask.config.set(scheduler="synchronous"), _netcdf_chunk_cache(WRITE_CACHE):
             to_netcdf(ds, output)
         ds.close()
         rep = SweepReport(len(plan.members), len(plan.tasks), n_stored_before,

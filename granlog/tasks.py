@@ -67,21 +67,22 @@ class TaskRecord:
 
 
 @contextmanager
-def _numba_threads(n):
-    if n is None:
-        yield
-        return
+def _numba_threads(n, n_seeds):
+    """Threads of the compiled kernel: ``n``, or with ``"auto"`` one per seed of the task
+    up to Numba's default (the kernel parallelises over seeds; idle threads only cost)."""
     import numba
 
+    if n == "auto":
+        n = n_seeds
     old = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+    numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
     try:
         yield
     finally:
         numba.set_num_threads(old)
 
 
-def run_task(task, store=None, numba_threads=1):
+def run_task(task, store=None, numba_threads="auto"):
     """Run one task (executed on a worker).
 
     Parameters
@@ -90,9 +91,10 @@ def run_task(task, store=None, numba_threads=1):
     store : str, optional
         Task store folder: write the result there as ``<task.name>.nc`` and return only
         the record. Without it, return ``(record, dataset)``.
-    numba_threads : int or None
-        Threads of the compiled kernel inside the task (1: parallelism comes from the
-        tasks; None leaves Numba's setting alone).
+    numba_threads : int or "auto"
+        Threads of the compiled kernel inside the task: 1 on a cluster or a thread pool
+        (parallelism comes from the tasks); "auto": one per seed of the task, up to
+        Numba's default (the synchronous scheduler).
 
     Returns
     -------
@@ -108,7 +110,7 @@ def run_task(task, store=None, numba_threads=1):
     ds = None
     stored_ok = True
     try:
-        with _numba_threads(numba_threads):
+        with _numba_threads(numba_threads, task.scene.n_seeds):
             ds = run(task.scene, progress=False)
         status, reason = "ok", ""
     except MODEL_FAILURES as exc:
@@ -201,8 +203,16 @@ def dask_client(client=None, scheduler=None, n_workers=None):
     try:
         yield c
     finally:
-        c.close()
-        cluster.close()
+        # workers busy at the end (or slow to exit) make the nanny warn while it stops
+        # them; the sweep's results are safe by then
+        dlog = logging.getLogger("distributed")
+        level = dlog.level
+        dlog.setLevel(logging.CRITICAL)
+        try:
+            c.close()
+            cluster.close()
+        finally:
+            dlog.setLevel(level)
 
 
 # ---------------------------------------------------------------------- execution
@@ -292,7 +302,7 @@ def _execute_local(tasks, scheduler, store, bar, n_workers):
 
     if not tasks:
         return
-    threads = None if scheduler == "synchronous" else 1
+    threads = "auto" if scheduler == "synchronous" else 1
     keys = {}
     lazy = []
     for t in tasks:
