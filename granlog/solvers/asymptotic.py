@@ -231,5 +231,15 @@ def solve_asymptotic(scene, rho0, times, *, progress=None, seeds=None, t_start=N
         t_last=np.asarray(t_last, dtype=np.float64),
         t_origin=t_origin,
         attrs=attrs,
-        extra={"knight": params, "valid_from": valid_from},
+        extra={
+            "valid_from": (("seed",), valid_from,
+                           {"long_name": "time from which Eq. (30) is positive",
+                            "units": "1"}),
+            **{
+                f"knight_{key}": (("seed",), np.array([p[key] for p in params]),
+                                  {"long_name": f"{key} of Eq. (1) equivalent to Eq. (30)",
+                                   "units": "1"})
+                for key in ("delta_rho_inf", "G", "tau")
+            },
+        },
     )

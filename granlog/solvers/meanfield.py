@@ -290,5 +290,6 @@ def solve_meanfield(scene, rho0, times, *, progress=None, seeds=None, t_start=No
             "meanfield_prefactor": float(k),
             "a0_mean": float(np.mean(a0)),
         },
-        extra={"a0": a0},
+        extra={"a0": (("seed",), a0, {"long_name": "initial bulk density a(0) = B / b(0)",
+                                      "units": "1"})},
     )

@@ -329,5 +329,10 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
         rho=prof,
         t_origin=t_origin,
         attrs=attrs,
-        extra={"steps": stats[:, 0].copy(), "rejected": stats[:, 1].copy()},
+        extra={
+            "ode_steps": (("seed",), stats[:, 0].copy(),
+                          {"long_name": "accepted RODAS4 steps", "units": "1"}),
+            "ode_rejected": (("seed",), stats[:, 1].copy(),
+                             {"long_name": "rejected RODAS4 steps", "units": "1"}),
+        },
     )
