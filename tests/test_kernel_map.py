@@ -400,19 +400,21 @@ def _host_features():
     return set(ll.get_host_cpu_features().flatten().replace("+", "").split(","))
 
 
-@pytest.mark.parametrize("name", ["_flux_exponential", "_flux_fermi", "update_pass"])
+@pytest.mark.parametrize("name", ["_steps_exponential", "_steps_fermi", "flux_pass",
+                                  "update_pass"])
 def test_hot_loops_are_vectorised(name):
     # the cached kernels cannot be inspected: compile an uncached copy of the same code
     feats = _host_features()
     if "avx2" not in feats:
         pytest.skip("no AVX2 on this machine")
     fn = numba.njit(nogil=True, error_model="numpy")(getattr(K, name).py_func)
-    rho = uniform([0], 64)[0]
-    F = np.zeros(65)
+    buf = np.concatenate([[1.0], uniform([0], 64)[0], [0.0]])
     if name == "update_pass":
-        fn(rho, F, 1.0, True)
+        fn(buf, np.zeros(67), 1.0, True)
+    elif name == "flux_pass":
+        fn(buf, np.zeros(67), 1.0, K.EXPONENTIAL)
     else:
-        fn(rho, F, 1.0)
+        fn(buf, 1, 1.0, 1.0, True)
     asm = "\n".join(fn.inspect_asm().values())
     reg = "zmm" if "avx512f" in feats and FM.PREFER_VECTOR_WIDTH >= 512 else "ymm"
     if name == "update_pass":

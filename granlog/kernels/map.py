@@ -13,26 +13,34 @@ the number of threads. The Python driver (:mod:`granlog.solvers.map`) calls
 
 How the step is made fast (``docs/benchmarks.md`` has the measurements)
 ----------------------------------------------------------------------
-* One step is two branch-free loops that LLVM vectorises (512-bit vectors where the
-  machine has AVX-512, see :func:`granlog.kernels.fastmath.prefer_wide_vectors`):
-  the flux pass ``F[1..L-1]`` and the update pass ``rho += D (F[1:] - F[:-1])``.
+* :func:`advance` copies each seed into a buffer with the two walls as sites,
+  ``buf = [1, rho(1), ..., rho(L), 0]``, and runs all ``nsteps`` steps in one compiled
+  function (no call per step, constants hoisted out of the step loop).
+* One step is one fused, branch-free loop over the faces i = 0..L: the flux
+  F_i = flux(buf[i+1], buf[i]) is computed from old values and site i is updated at
+  once, ``buf[i] += D (F_i - F_{i-1})``, with F_{i-1} carried in a register. The wall
+  faces need no special case: s = 1 - 1 = 0 at the bottom and r = 0 at the top give
+  F = 0 through the guard, and buf[0] stays exactly 1. LLVM vectorises the loop
+  (512-bit vectors where the machine has AVX-512, see
+  :func:`granlog.kernels.fastmath.prefer_wide_vectors`); only ``rho`` is streamed, so
+  the working set is 8 L bytes per seed.
 * The mobility uses the hand-written :func:`granlog.kernels.fastmath.exp_nonpositive`
   (within 1 ulp of libm, denormals and underflow included) instead of libm ``exp``,
-  which is an opaque call that LLVM cannot vectorise.
-* The guard is a select (``F = r e`` where ``r > 0`` and ``1 - rho(z-1) > 0``, else 0),
-  computed on every site, so no branch depends on the data. Divisions by zero or by
-  negative voids happen in lanes that the select discards (``error_model="numpy"``).
-* The range check of ``check_range`` is a vectorised count of sites outside
-  [-RANGE_TOL, 1 + RANGE_TOL] (NaN included) inside the update pass; only when it is
-  non-zero is the first bad site searched.
+  an opaque call that LLVM cannot vectorise.
+* The guard is a select (``F = r e`` where ``r > 0`` and ``1 - rho(z-1) > 0``, else 0)
+  computed on every site, so no branch depends on the data; divisions by a zero or
+  negative void happen in lanes that the select discards (``error_model="numpy"``).
+* The range check of ``check_range`` is a vectorised count, inside the same loop, of
+  sites outside [-RANGE_TOL, 1 + RANGE_TOL] (NaN included); only when it is non-zero
+  is the first bad site searched.
 * No fast-math flags: every rounding is the one written in the source, so the result
-  is the plain formula's up to the 1-ulp differences of ``exp`` (measured: 4e-13
-  relative after 1e6 steps at L = 1024, ``tests/test_kernel_map.py``).
+  is the plain formula's up to the 1-ulp differences of ``exp`` (measured: ~4e-13
+  relative after 1e6 steps at L = 1024, ``benchmarks/map_throughput.py``).
 
 The operations per site are those of the plain formula: ``s = 1 - rho(z-1)``,
-``q = rho(z) / s``, ``x = q * (-1/gamma)``, ``F = rho(z) * exp(x)`` (Fermi:
-``y = (q - 1) / gamma``, ``F = rho(z) * (e / (1 + e))`` for y > 0 and
-``rho(z) / (1 + e)`` otherwise, with ``e = exp(-|y|)``), and ``rho + D * (F' - F)``.
+``q = rho(z) / s``, ``F = rho(z) * exp(q * (-1/gamma))`` (Fermi:
+``y = (q - 1) * (1/gamma)``, ``e = exp(-|y|)``, ``F = rho(z) * (e / (1 + e))`` for
+y > 0 and ``rho(z) / (1 + e)`` otherwise) and ``rho + D * (F(z+1) - F(z))``.
 """
 
 from __future__ import annotations
@@ -65,39 +73,124 @@ _LO = -RANGE_TOL
 _HI = 1.0 + RANGE_TOL
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+_ijit = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 _pjit = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 
 
-@_jit
-def _flux_exponential(rho, F, neg_inv_gamma):
-    prefer_wide_vectors()
-    L = rho.shape[0]
-    F[0] = 0.0
-    F[L] = 0.0
-    for i in range(1, L):
-        r = rho[i]
-        s = 1.0 - rho[i - 1]
-        q = r / s
-        f = r * exp_nonpositive(q * neg_inv_gamma)
-        F[i] = f if (r > 0.0) & (s > 0.0) else 0.0
+# ---------------------------------------------------------------- fluxes of one face
+
+
+@_ijit
+def _face_exponential(r, below, neg_inv_gamma):
+    """Guarded F = r exp(-(r / s) / gamma), s = 1 - below (Eq. (5) mobility)."""
+    s = 1.0 - below
+    q = r / s
+    f = r * exp_nonpositive(q * neg_inv_gamma)
+    return f if (r > 0.0) & (s > 0.0) else 0.0
+
+
+@_ijit
+def _face_fermi(r, below, inv_gamma):
+    """Guarded F = r / (1 + exp((r / s - 1) / gamma)), s = 1 - below (Fermi mobility)."""
+    s = 1.0 - below
+    y = (r / s - 1.0) * inv_gamma
+    pos = y > 0.0
+    e = exp_nonpositive(-abs(y))
+    # y > 0: r * (e / (1 + e));  y <= 0: r / (1 + e), with e = exp(-|y|)
+    a = (e if pos else r) / (1.0 + e)
+    f = r * a if pos else a
+    return f if (r > 0.0) & (s > 0.0) else 0.0
+
+
+@_ijit
+def _in_range(v):
+    return (v >= _LO) & (v <= _HI)
+
+
+# ---------------------------------------------------------------- many steps, one seed
 
 
 @_jit
-def _flux_fermi(rho, F, inv_gamma):
+def _steps_exponential(buf, nsteps, D, neg_inv_gamma, check_range):
+    """``nsteps`` fused steps on ``buf = [1, rho(1..L), 0]``; first step with a bad site, or 0."""
     prefer_wide_vectors()
+    P = buf.shape[0] - 1
+    for k in range(nsteps):
+        fp = 0.0
+        if check_range:
+            nbad = 0
+            for i in range(P):
+                c = buf[i]
+                f = _face_exponential(buf[i + 1], c, neg_inv_gamma)
+                v = c + D * (f - fp)
+                buf[i] = v
+                nbad += 0 if _in_range(v) else 1
+                fp = f
+            if nbad > 0:
+                return k + 1
+        else:
+            for i in range(P):
+                c = buf[i]
+                f = _face_exponential(buf[i + 1], c, neg_inv_gamma)
+                buf[i] = c + D * (f - fp)
+                fp = f
+    return 0
+
+
+@_jit
+def _steps_fermi(buf, nsteps, D, inv_gamma, check_range):
+    """As :func:`_steps_exponential`, Fermi mobility."""
+    prefer_wide_vectors()
+    P = buf.shape[0] - 1
+    for k in range(nsteps):
+        fp = 0.0
+        if check_range:
+            nbad = 0
+            for i in range(P):
+                c = buf[i]
+                f = _face_fermi(buf[i + 1], c, inv_gamma)
+                v = c + D * (f - fp)
+                buf[i] = v
+                nbad += 0 if _in_range(v) else 1
+                fp = f
+            if nbad > 0:
+                return k + 1
+        else:
+            for i in range(P):
+                c = buf[i]
+                f = _face_fermi(buf[i + 1], c, inv_gamma)
+                buf[i] = c + D * (f - fp)
+                fp = f
+    return 0
+
+
+@_jit
+def _steps(buf, nsteps, D, inv_gamma, law, check_range):
+    if law == EXPONENTIAL:
+        return _steps_exponential(buf, nsteps, D, -inv_gamma, check_range)
+    return _steps_fermi(buf, nsteps, D, inv_gamma, check_range)
+
+
+@_jit
+def _walled(rho):
+    """The buffer ``[1, rho(1), ..., rho(L), 0]``: the walls rho(0) = 1, rho(L+1) = 0."""
     L = rho.shape[0]
-    F[0] = 0.0
-    F[L] = 0.0
-    for i in range(1, L):
-        r = rho[i]
-        s = 1.0 - rho[i - 1]
-        y = (r / s - 1.0) * inv_gamma
-        pos = y > 0.0
-        e = exp_nonpositive(-abs(y))
-        # y > 0: r * (e / (1 + e));  y <= 0: r / (1 + e), with e = exp(-|y|)
-        a = (e if pos else r) / (1.0 + e)
-        f = r * a if pos else a
-        F[i] = f if (r > 0.0) & (s > 0.0) else 0.0
+    buf = np.empty(L + 2)
+    buf[0] = 1.0
+    for i in range(L):          # explicit loops: array slice assignment compiles slowly
+        buf[i + 1] = rho[i]
+    buf[L + 1] = 0.0
+    return buf
+
+
+@_jit
+def _unwall(buf, rho):
+    """Copy the sites of ``buf`` back into ``rho``."""
+    for i in range(rho.shape[0]):
+        rho[i] = buf[i + 1]
+
+
+# ---------------------------------------------------------------- one step, two passes
 
 
 @_jit
@@ -116,10 +209,17 @@ def flux_pass(rho, F, inv_gamma, law):
     law : int
         :data:`EXPONENTIAL` or :data:`FERMI`.
     """
+    prefer_wide_vectors()
+    L = rho.shape[0]
+    F[0] = 0.0
+    F[L] = 0.0
     if law == EXPONENTIAL:
-        _flux_exponential(rho, F, -inv_gamma)
+        neg_inv_gamma = -inv_gamma
+        for i in range(1, L):
+            F[i] = _face_exponential(rho[i], rho[i - 1], neg_inv_gamma)
     else:
-        _flux_fermi(rho, F, inv_gamma)
+        for i in range(1, L):
+            F[i] = _face_fermi(rho[i], rho[i - 1], inv_gamma)
 
 
 @_jit
@@ -136,7 +236,7 @@ def update_pass(rho, F, D, count_bad):
         for i in range(L):
             v = rho[i] + D * (F[i + 1] - F[i])
             rho[i] = v
-            nbad += 0 if (v >= _LO) & (v <= _HI) else 1
+            nbad += 0 if _in_range(v) else 1
         return nbad
     for i in range(L):
         rho[i] = rho[i] + D * (F[i + 1] - F[i])
@@ -145,8 +245,11 @@ def update_pass(rho, F, D, count_bad):
 
 @_jit
 def step_once(rho, F, D, inv_gamma, law):
-    """One step of Eq. (10) on one profile ``rho[L]``, in place (``F[L + 1]`` is scratch)."""
-    prefer_wide_vectors()
+    """One step of Eq. (10) on one profile ``rho[L]``, in place (``F[L + 1]`` is scratch).
+
+    Two passes (:func:`flux_pass`, :func:`update_pass`); bitwise equal to one step of
+    :func:`advance`, which fuses them.
+    """
     flux_pass(rho, F, inv_gamma, law)
     update_pass(rho, F, D, False)
 
@@ -160,15 +263,7 @@ def _first_bad_site(rho):
     return -1
 
 
-@_jit
-def _advance_one(rho, F, nsteps, D, inv_gamma, law, check_range):
-    """Advance one profile by ``nsteps``; return (status, step, site) of a failure."""
-    prefer_wide_vectors()
-    for k in range(nsteps):
-        flux_pass(rho, F, inv_gamma, law)
-        if update_pass(rho, F, D, check_range) > 0:
-            return 1, k + 1, _first_bad_site(rho)
-    return 0, 0, -1
+# ---------------------------------------------------------------- batches of seeds
 
 
 @_pjit
@@ -176,11 +271,11 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
     """Advance every seed of ``rho[n, L]`` by ``nsteps`` steps of Eq. (10), in place.
 
     Seeds are spread over numba's threads (``prange``); a seed's result does not depend
-    on the number of threads.
+    on the number of threads or on the other seeds of the batch.
 
     Parameters
     ----------
-    rho : ndarray, shape (n, L), float64, C-contiguous
+    rho : ndarray, shape (n, L), float64
         Profiles, advanced in place.
     nsteps : int
         Number of steps of Eq. (10).
@@ -191,22 +286,22 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
     check_range : bool
         Check every step for densities outside [0, 1] (beyond :data:`RANGE_TOL`) or not
         finite; the first failure of a seed sets ``status = 1``, ``bad_step`` (steps into
-        this call) and ``bad_site`` (0-based) and stops that seed.
+        this call) and ``bad_site`` (0-based), and stops that seed at that step.
     status, bad_step, bad_site : ndarray, shape (n,), int64
         Per-seed outcome; seeds whose ``status`` is already non-zero are skipped.
     """
     n, L = rho.shape
     inv_gamma = 1.0 / gamma
     for j in nb.prange(n):
-        prefer_wide_vectors()
         if status[j] != 0:
             continue
-        F = np.empty(L + 1)
-        st, k, site = _advance_one(rho[j], F, nsteps, D, inv_gamma, law, check_range)
-        if st != 0:
-            status[j] = st
+        buf = _walled(rho[j])
+        k = _steps(buf, nsteps, D, inv_gamma, law, check_range)
+        _unwall(buf, rho[j])
+        if k != 0:
+            status[j] = 1
             bad_step[j] = k
-            bad_site[j] = site
+            bad_site[j] = _first_bad_site(rho[j])
 
 
 @_jit
@@ -231,22 +326,21 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
     The gap is rho(b) - rho(b+1) at the interface b (top-most site above ``threshold``).
     The origin is the first step t >= 1 with gap(t - 1) < gap_threshold <= gap(t); the
     state is left at that step and ``t_origin`` set. A seed that does not reach it within
-    ``max_steps`` gets ``status = 2``. Steps are those of :func:`advance` (Eq. (10)).
+    ``max_steps`` gets ``status = 2``. The steps are those of :func:`advance` (Eq. (10)),
+    bitwise.
     """
     n, L = rho.shape
     inv_gamma = 1.0 / gamma
     for j in nb.prange(n):
-        prefer_wide_vectors()
-        r = rho[j]
-        F = np.empty(L + 1)
+        buf = _walled(rho[j])
+        r = buf[1:L + 1]
         prev = _interface_gap(r, threshold)[1]
         t = 0
         found = False
         while t < max_steps:
-            flux_pass(r, F, inv_gamma, law)
-            nbad = update_pass(r, F, D, check_range)
+            bad = _steps(buf, 1, D, inv_gamma, law, check_range)
             t += 1
-            if nbad > 0:
+            if bad != 0:
                 status[j] = 1
                 bad_step[j] = t
                 bad_site[j] = _first_bad_site(r)
@@ -256,6 +350,7 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
                 found = True
                 break
             prev = g
+        _unwall(buf, rho[j])
         t_origin[j] = t
         if not found and status[j] == 0:
             status[j] = 2
