@@ -8,7 +8,8 @@ Three measurements, all on a ``LocalCluster`` of worker processes (one thread ea
 2. **Per-task overhead** of the scheduler: a sweep of 64 members that do almost no
    work (t_max = 1, L = 16); overhead = (wall x workers - time inside the tasks) / tasks.
 3. **Memory peak** of ``granlog run`` on a sweep with profiles, at two sizes (16 and 64
-   members): resident memory of the driver and of all its workers, sampled every 20 ms.
+   members; 8 and 32 with ``quick``): resident memory of the driver and of all its
+   workers, sampled every 20 ms.
    Profiles stream to the task store and then, block by block, to the archive, so the
    peak must not grow with the size of the sweep.
 
@@ -52,7 +53,7 @@ def _timed_sweep(client, scene, seeds_per_task):
         raise RuntimeError("benchmark sweep: some task failed")
     inside = float(sum(r.seconds for r in records))
     return {"workers": n_workers, "tasks": len(records), "wall_s": wall,
-            "task_s_sum": inside,
+            "task_s_sum": inside, "concurrency": inside / wall,
             "overhead_per_task_ms": 1e3 * (wall * n_workers - inside) / len(records)}
 
 
@@ -160,7 +161,7 @@ def main(out_dir, quick=False):
         512, 4, list(range(0, 2000, 10)))
     mem = []
     with tempfile.TemporaryDirectory(prefix="granlog-scaling-") as tmp:
-        for n_gamma in (16, 64):
+        for n_gamma in (8, 32) if quick else (16, 64):
             s = Scene(L=mem_L, seeds=mem_seeds, times=mem_times, profiles=True,
                       sweep={"gamma": np.round(np.linspace(0.6, 2.0, n_gamma), 4).tolist()})
             mem.append(_memory_run(s, Path(tmp)))
@@ -184,12 +185,15 @@ def main(out_dir, quick=False):
         "",
         f"## Speed-up: 64 members (8 gamma x 8 D), L = {L}, {seeds} seed(s), t_max = {t_max:g}",
         "",
-        "| workers | wall (s) | time inside tasks (s) | overhead per task (ms) |",
-        "|---|---|---|---|",
+        "| workers | wall (s) | time inside tasks (s) | concurrency | overhead per task (ms) |",
+        "|---|---|---|---|---|",
         *[f"| {r['workers']} | {r['wall_s']:.2f} | {r['task_s_sum']:.2f} | "
-          f"{r['overhead_per_task_ms']:.1f} |" for r in runs],
+          f"{r['concurrency']:.2f} | {r['overhead_per_task_ms']:.1f} |" for r in runs],
         "",
-        f"Speed-up 1 -> 2 workers: **{speedup:.2f}**.",
+        f"Speed-up 1 -> 2 workers: **{speedup:.2f}**. Concurrency = time inside tasks / "
+        "wall: how many tasks ran at once on average (the scheduler kept that many "
+        "workers busy); when the speed-up falls short of it, the tasks themselves ran "
+        "slower with two at once (cores shared with other processes).",
         "",
         "## Scheduler overhead: 64 near-empty tasks (L = 16, t_max = 1)",
         "",

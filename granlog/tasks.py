@@ -67,13 +67,13 @@ class TaskRecord:
 
 
 @contextmanager
-def _numba_threads(n, n_seeds):
-    """Threads of the compiled kernel: ``n``, or with ``"auto"`` one per seed of the task
-    up to Numba's default (the kernel parallelises over seeds; idle threads only cost)."""
+def _numba_threads(n):
+    """Run the compiled kernel with ``n`` threads inside (None: leave Numba's setting)."""
+    if n is None:
+        yield
+        return
     import numba
 
-    if n == "auto":
-        n = n_seeds
     old = numba.get_num_threads()
     numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
     try:
@@ -82,7 +82,7 @@ def _numba_threads(n, n_seeds):
         numba.set_num_threads(old)
 
 
-def run_task(task, store=None, numba_threads="auto"):
+def run_task(task, store=None, numba_threads=1):
     """Run one task (executed on a worker).
 
     Parameters
@@ -91,10 +91,10 @@ def run_task(task, store=None, numba_threads="auto"):
     store : str, optional
         Task store folder: write the result there as ``<task.name>.nc`` and return only
         the record. Without it, return ``(record, dataset)``.
-    numba_threads : int or "auto"
-        Threads of the compiled kernel inside the task: 1 on a cluster or a thread pool
-        (parallelism comes from the tasks); "auto": one per seed of the task, up to
-        Numba's default (the synchronous scheduler).
+    numba_threads : int or None
+        Threads of the compiled kernel inside the task (default 1: parallelism comes
+        from the tasks, and a multi-threaded kernel launched once per output time is
+        much slower on a busy machine; None leaves Numba's setting alone).
 
     Returns
     -------
@@ -110,7 +110,7 @@ def run_task(task, store=None, numba_threads="auto"):
     ds = None
     stored_ok = True
     try:
-        with _numba_threads(numba_threads, task.scene.n_seeds):
+        with _numba_threads(numba_threads):
             ds = run(task.scene, progress=False)
         status, reason = "ok", ""
     except MODEL_FAILURES as exc:
@@ -302,13 +302,12 @@ def _execute_local(tasks, scheduler, store, bar, n_workers):
 
     if not tasks:
         return
-    threads = "auto" if scheduler == "synchronous" else 1
     keys = {}
     lazy = []
     for t in tasks:
         key = f"granlog-sweep-{t.name}"
         keys[key] = t
-        lazy.append(dask.delayed(run_task, pure=False)(t, store, threads, dask_key_name=key))
+        lazy.append(dask.delayed(run_task, pure=False)(t, store, 1, dask_key_name=key))
 
     def posttask(key, result, dsk, state, worker_id):
         if bar is not None and key in keys:
