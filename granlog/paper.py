@@ -306,12 +306,26 @@ def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
     paths["fig3"] = out / "fig3-profiles.png"
     plot_profile_fits(ds3, prof, path=paths["fig3"], reference=setup.reference3 or None)
 
+    # issue 9: Eq. (1) against its rivals on the Fig. 2 run (log-spaced times)
+    from .fit.compare import compare_laws
+    from .fit.compare_report import compare_report_section, plot_compare
+
+    say("comparing Eq. (1) with rival laws (granlog.compare_laws)")
+    lg2 = ds2.sel(time=setup.log_times)
+    cmp2 = compare_laws(lg2, restarts=1)
+    cmp2.attrs["source_path"] = str(paths["fig2-run"].resolve())
+    paths["fig2-compare"] = to_netcdf(cmp2, out / "fig2-compare.nc")
+    paths["laws"] = out / "laws-fig2.png"
+    plot_compare(cmp2, lg2, paths["laws"])
+
     paths["fits"] = out / "fits.txt"
     paths["fits"].write_text(text_report(knight, ksum) + "\n\n" + text_report(prof, psum))
     seconds = _time.perf_counter() - t0
     paths["report"] = out / "report.md"
     paths["report"].write_text(_report(setup, ds2, ds3, knight, ksum, variants, prof, psum,
-                                       pvariants, seconds, __version__))
+                                       pvariants, seconds, __version__)
+                               + "\n" + compare_report_section(lg2, result=cmp2,
+                                                               figure="laws-fig2.png"))
     say(f"done: {out}/report.md")
     return {"paths": paths, "knight": knight, "knight_summary": ksum, "variants": variants,
             "profile": prof, "profile_summary": psum, "profile_variants": pvariants,
