@@ -5,7 +5,8 @@ exponential, Eq. (30), Eq. (28)) per seed over the last 1, 2, 4 and 6 decades of
 run (``--windows``), ranks them by AIC and BIC, and writes to DIR:
 
 * ``compare.nc``: the :func:`granlog.compare_laws` result (reopens with
-  :func:`granlog.open_archive`, kind ``compare``);
+  :func:`granlog.open_archive`, kind ``compare``), when the run has at least
+  ``MIN_TIMES`` output times;
 * ``compare.md``: the verdict and the tables (Markdown);
 * ``laws-relaxation.png``: the data with every fitted law, and the residuals on a log
   time axis, one column per window;
@@ -16,6 +17,10 @@ run (``--windows``), ranks them by AIC and BIC, and writes to DIR:
 from __future__ import annotations
 
 HELP = "compare Eq. (1) with rival relaxation and profile laws (AIC/BIC); table and plot"
+
+#: Fewest output times for the relaxation comparison (a run with only a few profile
+#: times, like the Fig. 3 scene, gets the profile comparison only).
+MIN_TIMES = 12
 
 
 def add_arguments(p):
@@ -50,7 +55,7 @@ def _gamma_option(text):
 
 
 def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
-                asymptotic_gamma="run", plot=True, seed=0):
+                asymptotic_gamma="run", plot=True, seed=0, command=None):
     """Compare the laws on an archive and write the files; returns the written paths."""
     from pathlib import Path
 
@@ -66,21 +71,28 @@ def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
     out.mkdir(parents=True, exist_ok=True)
     ds = open_archive(run_path, kind="run")
     source = str(Path(run_path).resolve())
-    res = compare_laws(ds, laws=laws, window=windows, asymptotic_gamma=asymptotic_gamma)
-    res.attrs["source_path"] = source
-    written = [to_netcdf(res, out / "compare.nc")]
     md = [f"# Which law? `{run_path}`\n",
-          f"Command: `granlog compare {run_path} -o {out_dir}`\n",
-          "## Relaxation laws\n", "Verdict (AIC):\n"]
-    md += [f"- {v}" for v in res.attrs["verdict_aic"].splitlines()]
-    md += ["", "Verdict (BIC):\n"]
-    md += [f"- {v}" for v in res.attrs["verdict_bic"].splitlines()]
-    md += ["", compare_table(res), parameter_table(res)]
-    if plot:
-        fig = out / "laws-relaxation.png"
-        plot_compare(res, ds, fig, seed=seed)
-        written.append(fig)
-        md.append(f"![relaxation laws]({fig.name})\n")
+          f"Command: `{command or f'granlog compare {run_path} -o {out_dir}'}`\n"]
+    written = []
+    res = None
+    n_times = int(ds.sizes.get("time", 0))
+    if n_times < MIN_TIMES:
+        md.append(f"Relaxation laws not compared: the run has {n_times} output times "
+                  f"(fewer than {MIN_TIMES}).\n")
+    else:
+        res = compare_laws(ds, laws=laws, window=windows, asymptotic_gamma=asymptotic_gamma)
+        res.attrs["source_path"] = source
+        written.append(to_netcdf(res, out / "compare.nc"))
+        md += ["## Relaxation laws\n", "Verdict (AIC):\n"]
+        md += [f"- {v}" for v in res.attrs["verdict_aic"].splitlines()]
+        md += ["", "Verdict (BIC):\n"]
+        md += [f"- {v}" for v in res.attrs["verdict_bic"].splitlines()]
+        md += ["", compare_table(res), parameter_table(res)]
+        if plot:
+            fig = out / "laws-relaxation.png"
+            plot_compare(res, ds, fig, seed=seed)
+            written.append(fig)
+            md.append(f"![relaxation laws]({fig.name})\n")
     prof = None
     if "rho" in ds:
         prof = compare_laws(ds, laws=["step", "fermi_dirac"], times=times)
@@ -101,6 +113,9 @@ def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
 
 
 def main(args):
+    import shlex
+    import sys
+
     from .._validate import SceneError
     from ..archive import ArchiveError
 
@@ -108,10 +123,11 @@ def main(args):
         res, prof, written = run_compare(
             args.run, args.output, laws=args.laws, windows=args.windows, times=args.times,
             asymptotic_gamma=_gamma_option(args.asymptotic_gamma), plot=not args.no_plot,
-            seed=args.seed)
+            seed=args.seed, command="granlog " + shlex.join(sys.argv[1:]))
     except (FileNotFoundError, ArchiveError, ValueError) as exc:
         raise SceneError(str(exc)) from None
-    print(res.attrs["verdict_aic"])
+    if res is not None:
+        print(res.attrs["verdict_aic"])
     if prof is not None:
         print(prof.attrs["verdict_aic"])
     for path in written:

@@ -240,9 +240,9 @@ def _verdict(out, ens_dim):
         filled = c.fillna(np.inf)
         idx = filled.argmin("law")
         anyfinite = np.isfinite(c).any("law")
-        names = np.asarray(laws, dtype=object)[idx.values]
-        names = np.where(anyfinite.values, names, "none")
-        out[f"best_{crit}"] = (idx.dims, names.astype(object))
+        lawnames = np.array([str(n) for n in laws] + ["none"], dtype=object)
+        pick = np.where(anyfinite.values, idx.values, len(laws))
+        out[f"best_{crit}"] = (idx.dims, lawnames[pick])
         out[f"best_{crit}"].attrs["long_name"] = f"law of smallest {crit.upper()}"
         second = delta.where(delta > 0).min("law", skipna=True)
         out[f"margin_{crit}"] = second
@@ -291,6 +291,10 @@ def verdict_text(out, crit="aic"):
         head = ", ".join(f"{k}={out[k].values[v]}" if k != "window" else
                          str(out["window_label"].values[v]) for k, v in sel.items())
         med = out.get(f"delta_{crit}_median")
+        if int(w.values[order[0]]) == 0:
+            lines.append(f"{head}: no law ranked (no fit with a finite chi-square; see "
+                         "message)")
+            continue
         text = f"{head}: {top} wins {int(w.values[order[0]])}/{n}"
         if med is not None:
             m = med.isel(sel)
