@@ -262,7 +262,8 @@ def _max_rel(a, b, floor=1e-3):
 @pytest.mark.parametrize("law", ["exponential", "fermi"])
 @pytest.mark.parametrize("check_range", [False, True])
 @pytest.mark.parametrize("threads", [1, 2])
-def test_advance_matches_numpy_twin_after_many_steps(law, check_range, threads):
+@pytest.mark.parametrize("variant", ["advance", "advance_prange"])
+def test_advance_matches_numpy_twin_after_many_steps(law, check_range, threads, variant):
     if threads > numba.config.NUMBA_NUM_THREADS:
         pytest.skip("needs 2 threads")
     gamma, D = (1.0, 1.0) if law == "exponential" else (0.8, 0.9)
@@ -275,7 +276,8 @@ def test_advance_matches_numpy_twin_after_many_steps(law, check_range, threads):
     old = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
-        K.advance(rho, nsteps, D, gamma, K.LAW_CODES[law], check_range, st, bs, bsite)
+        getattr(K, variant)(rho, nsteps, D, gamma, K.LAW_CODES[law], check_range, st, bs,
+                            bsite)
     finally:
         numba.set_num_threads(old)
     assert np.all(st == 0) and np.all(bsite == -1)
@@ -299,12 +301,14 @@ def test_results_do_not_depend_on_threads_or_batching():
     try:
         for threads in (1, 2):
             numba.set_num_threads(threads)
-            rho = rho0.copy()
-            K.advance(rho, 3000, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(len(seeds)))
-            out.append(rho)
+            for fn in (K.advance, K.advance_prange):
+                rho = rho0.copy()
+                fn(rho, 3000, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(len(seeds)))
+                out.append(rho)
     finally:
         numba.set_num_threads(old)
-    np.testing.assert_array_equal(out[0], out[1])
+    for o in out[1:]:
+        np.testing.assert_array_equal(o, out[0])
     one = rho0[3:4].copy()
     K.advance(one, 3000, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(1))
     np.testing.assert_array_equal(one[0], out[0][3])
@@ -349,7 +353,8 @@ def _first_failure(rho0, nsteps, D, gamma, law):
 
 
 @pytest.mark.parametrize("law", ["exponential", "fermi"])
-def test_check_range_stops_with_step_and_site(law):
+@pytest.mark.parametrize("variant", ["advance", "advance_prange"])
+def test_check_range_stops_with_step_and_site(law, variant):
     # far outside the stability bound D <= min(1, e/gamma): blows up within ~100 steps
     gamma, D = (3.0, 1.6) if law == "exponential" else (0.2, 3.0)
     seeds = [5, 6, 7]
@@ -358,7 +363,7 @@ def test_check_range_stops_with_step_and_site(law):
     rho = rho0.copy()
     st, bs, bsite = outcome(3)
     st[2] = 1                                        # an already-failed seed is skipped
-    K.advance(rho, 2000, D, gamma, K.LAW_CODES[law], True, st, bs, bsite)
+    getattr(K, variant)(rho, 2000, D, gamma, K.LAW_CODES[law], True, st, bs, bsite)
     np.testing.assert_array_equal(rho[2], rho0[2])
     for j in range(2):
         step, site, state = _first_failure(rho0[j], 2000, D, gamma, law)

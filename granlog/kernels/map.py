@@ -13,7 +13,9 @@ the number of threads. The Python driver (:mod:`granlog.solvers.map`) calls
 
 How the step is made fast (``docs/benchmarks.md`` has the measurements)
 ----------------------------------------------------------------------
-* :func:`advance` copies each seed into a buffer with the two walls as sites,
+* :func:`advance` splits the seeds over threads (a pool of Python threads running the
+  compiled kernel without the GIL; :func:`advance_prange` is the ``prange`` twin),
+  copies each seed into a buffer with the two walls as sites,
   ``buf = [1, rho(1), ..., rho(L), 0]``, and runs all ``nsteps`` steps in one compiled
   function (no call per step, constants hoisted out of the step loop).
 * One step is one fused, branch-free loop over the faces i = 0..L: the flux
@@ -45,6 +47,9 @@ y > 0 and ``rho(z) / (1 + e)`` otherwise) and ``rho + D * (F(z+1) - F(z))``.
 
 from __future__ import annotations
 
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
 import numba as nb
 import numpy as np
 
@@ -56,6 +61,7 @@ __all__ = [
     "LAW_CODES",
     "RANGE_TOL",
     "advance",
+    "advance_prange",
     "find_gap_origin",
     "flux_pass",
     "reduce_observables",
@@ -172,15 +178,13 @@ def _steps(buf, nsteps, D, inv_gamma, law, check_range):
 
 
 @_jit
-def _walled(rho):
-    """The buffer ``[1, rho(1), ..., rho(L), 0]``: the walls rho(0) = 1, rho(L+1) = 0."""
+def _fill_walled(buf, rho):
+    """Fill ``buf[L + 2]`` with ``[1, rho(1), ..., rho(L), 0]``: the walls as sites."""
     L = rho.shape[0]
-    buf = np.empty(L + 2)
     buf[0] = 1.0
     for i in range(L):          # explicit loops: array slice assignment compiles slowly
         buf[i + 1] = rho[i]
     buf[L + 1] = 0.0
-    return buf
 
 
 @_jit
@@ -266,16 +270,48 @@ def _first_bad_site(rho):
 # ---------------------------------------------------------------- batches of seeds
 
 
-@_pjit
+@_jit
+def _advance_rows(rho, lo, hi, nsteps, D, inv_gamma, law, check_range, status, bad_step,
+                  bad_site):
+    """Advance seeds ``lo..hi-1`` of ``rho[n, L]`` in place (one thread, no GIL)."""
+    L = rho.shape[1]
+    buf = np.empty(L + 2)
+    for j in range(lo, hi):
+        if status[j] != 0:
+            continue
+        _fill_walled(buf, rho[j])
+        k = _steps(buf, nsteps, D, inv_gamma, law, check_range)
+        _unwall(buf, rho[j])
+        if k != 0:
+            status[j] = 1
+            bad_step[j] = k
+            bad_site[j] = _first_bad_site(rho[j])
+
+
+_POOL = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool():
+    """The process-wide worker threads of :func:`advance` (created on first use)."""
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max_workers=max(1, nb.config.NUMBA_NUM_THREADS - 1),
+                                       thread_name_prefix="granlog-map")
+        return _POOL
+
+
 def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site):
     """Advance every seed of ``rho[n, L]`` by ``nsteps`` steps of Eq. (10), in place.
 
-    Seeds are spread over numba's threads (``prange``); a seed's result does not depend
-    on the number of threads or on the other seeds of the batch.
+    The seeds are split into ``numba.get_num_threads()`` contiguous blocks, one per
+    thread; each block runs the compiled kernel without the GIL. A seed's result does
+    not depend on the number of threads or on the other seeds of the batch.
 
     Parameters
     ----------
-    rho : ndarray, shape (n, L), float64
+    rho : ndarray, shape (n, L), float64, C-contiguous
         Profiles, advanced in place.
     nsteps : int
         Number of steps of Eq. (10).
@@ -289,13 +325,47 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
         this call) and ``bad_site`` (0-based), and stops that seed at that step.
     status, bad_step, bad_site : ndarray, shape (n,), int64
         Per-seed outcome; seeds whose ``status`` is already non-zero are skipped.
+
+    Notes
+    -----
+    Threads come from a small pool of Python threads rather than numba's ``prange``
+    (:func:`advance_prange`, same results): numba's OpenMP layer spin-waits at its
+    barrier, and on a machine shared with other processes the two-thread speed-up of
+    ``prange`` was erratic (0.7x to 2x), that of the pool steady at 1.8-1.9x
+    (``benchmarks/map_throughput.py`` measures both).
+    """
+    n = rho.shape[0]
+    args = (int(nsteps), float(D), 1.0 / float(gamma), int(law), bool(check_range),
+            status, bad_step, bad_site)
+    threads = max(1, min(nb.get_num_threads(), n))
+    if threads == 1:
+        _advance_rows(rho, 0, n, *args)
+        return
+    bounds = [n * t // threads for t in range(threads + 1)]
+    pool = _pool()
+    futures = [pool.submit(_advance_rows, rho, bounds[t], bounds[t + 1], *args)
+               for t in range(1, threads)]
+    try:
+        _advance_rows(rho, bounds[0], bounds[1], *args)
+    finally:
+        for f in futures:
+            f.result()
+
+
+@_pjit
+def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site):
+    """:func:`advance` with the seeds spread over numba's threading layer (``prange``).
+
+    Same arguments and, bitwise, the same results; kept for jitted callers and for
+    the thread-scaling comparison of ``benchmarks/map_throughput.py``.
     """
     n, L = rho.shape
     inv_gamma = 1.0 / gamma
     for j in nb.prange(n):
         if status[j] != 0:
             continue
-        buf = _walled(rho[j])
+        buf = np.empty(L + 2)
+        _fill_walled(buf, rho[j])
         k = _steps(buf, nsteps, D, inv_gamma, law, check_range)
         _unwall(buf, rho[j])
         if k != 0:
@@ -332,7 +402,8 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
     n, L = rho.shape
     inv_gamma = 1.0 / gamma
     for j in nb.prange(n):
-        buf = _walled(rho[j])
+        buf = np.empty(L + 2)
+        _fill_walled(buf, rho[j])
         r = buf[1:L + 1]
         prev = _interface_gap(r, threshold)[1]
         t = 0
