@@ -157,7 +157,7 @@ def main(out_dir, quick=False):
     runs, over = list(runs), list(over)
     speedup = runs[0]["wall_s"] / runs[1]["wall_s"]
 
-    mem_L, mem_seeds, mem_times = (256, 4, list(range(0, 500, 5))) if quick else (
+    mem_L, mem_seeds, mem_times = (512, 4, list(range(0, 500, 5))) if quick else (
         512, 4, list(range(0, 2000, 10)))
     mem = []
     with tempfile.TemporaryDirectory(prefix="granlog-scaling-") as tmp:
@@ -213,7 +213,9 @@ def main(out_dir, quick=False):
           f"{r['wall_s']:.1f} |" for r in mem],
         "",
         f"Driver memory grows by {d_driver / mib:.1f} MiB for {d_data / mib:.1f} MiB more "
-        f"profile data ({100 * d_driver / d_data:.0f}%): profiles are streamed, not held.",
+        f"profile data ({100 * d_driver / d_data:.0f}%). Profiles are streamed: the driver "
+        "holds one record per task; while the archive is written, netCDF's chunk cache "
+        "(set to 16 MiB) holds at most that much of them.",
         "",
     ]
     (out / "scaling.md").write_text("\n".join(lines))

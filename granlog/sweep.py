@@ -694,7 +694,8 @@ def sweep_to_archive(scene, output, *, client=None, scheduler=None, resume=False
                               output=str(output), complete_before=True)
             return rep
     with store.locked():
-        n_stored_before = 0
+        if store.exists() and not store.holds_tasks():
+            store.remove_manifest()  # created by a run that stopped before any task ended
         if store.exists():
             man = store.manifest()
             if not resume:

@@ -74,9 +74,12 @@ class TaskStore:
     def write_manifest(self, data):
         _atomic_write_text(self.path / MANIFEST, json.dumps(data, indent=1))
 
-    def finished(self, names):
-        """Names (of ``names``) whose part file exists under its final name."""
-        return {n for n in names if self.part(n).exists()}
+    def holds_tasks(self):
+        """True when at least one task file is stored."""
+        return any(p.name[0] != "." for p in self.path.glob("*.nc"))
+
+    def remove_manifest(self):
+        (self.path / MANIFEST).unlink(missing_ok=True)
 
     def clean_temporaries(self):
         """Remove temporary files left by a writer that was killed mid-write."""

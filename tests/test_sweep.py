@@ -192,6 +192,12 @@ def test_archive_equals_in_memory_and_store_rules(tmp_path):
     _same(granlog.open_archive(out), mem)
     rep = sweep_to_archive(s, out, scheduler="synchronous", progress=False, resume=True)
     assert rep.complete_before and rep.n_computed == 0
+    # a store that holds no finished task (the run stopped before any) does not block
+    store = TaskStore(store_path(out))
+    store.path.mkdir()
+    store.write_manifest({"scene_toml": "L = 2\n", "seeds_per_task": 1, "tasks": []})
+    rep = sweep_to_archive(s, out, scheduler="synchronous", progress=False)
+    assert rep.n_computed == rep.n_tasks and not store.path.exists()
 
 
 def _kill_group(proc):
