@@ -627,12 +627,14 @@ def _register():
         Law(name="asymptotic", kind="relaxation", model=AsymptoticModel,
             equation="Eq. (30)",
             expression="rho(t) = 1 - (1/(gamma ln d)) / (1 + ln(1 + c t/d) / ln d), gamma "
-                       "fixed at the run's value",
+                       "fixed (compare_laws: the run's; fit_relaxation: 1 unless "
+                       "guess_kws={'gamma': ...})",
             archive_kind="fit_asymptotic"),
         Law(name="implicit", kind="relaxation", model=ImplicitAsymptoticModel,
             equation="Eq. (28)",
             expression="gamma (1-rho)^2 exp(1/(gamma (1-rho))) = c t + d solved for rho "
-                       "(Lambert W), gamma fixed at the run's value",
+                       "(Lambert W), gamma fixed (compare_laws: the run's; fit_relaxation: "
+                       "1 unless guess_kws={'gamma': ...})",
             archive_kind="fit_implicit"),
         Law(name="fermi_dirac", kind="profile", model=FermiDiracModel,
             equation="generalised Fermi-Dirac (Hayakawa and Hong)",
