@@ -18,7 +18,8 @@ its figures.
    step profile of Eq. (11); ``solver = "ode"`` to t = 1e12 when that solver exists.
 3. **Rounding.** The map in float64 (granlog's kernel, through :func:`granlog.run`)
    against the same map in extended precision (``numpy.longdouble``, checked against
-   mpmath), and a float64 twin with per-site compensated (TwoSum) updates.
+   mpmath), and a float64 twin with per-site compensated (TwoSum) updates; and the mass
+   drift of long runs over several settings (:func:`mass_drift`).
 
 The plain-NumPy twin of the map, :func:`twin_step`, works in any float dtype and mirrors
 the kernel's formulas operation by operation.
@@ -51,6 +52,7 @@ __all__ = [
     "stability_scan",
     "extremes",
     "rounding",
+    "mass_drift",
     "run_stress",
 ]
 
@@ -64,8 +66,10 @@ PACKINGS = {
     "1 - eps, alpha* eps; site 5: 1e-4 over an empty site), uniform(0, 1) above",
 }
 
-#: Relative mass error above which a run counts as not conserving mass.
-MASS_TOL = 1e-12
+#: Relative mass error above which a run counts as not conserving mass. Rounding alone
+#: drifts the mass by up to ~1e-17 per step (systematically, see :func:`mass_drift`), so
+#: this catches real losses (overflow, NaN) and not rounding over long runs.
+MASS_TOL = 1e-9
 
 
 # --------------------------------------------------------------------------- bounds
@@ -758,6 +762,45 @@ def rounding(*, laws=MOBILITIES, gamma=1.0, D=1.0, L=16, seeds=4, nsteps=1_000_0
     return out
 
 
+def mass_drift(*, laws=MOBILITIES, gammas=(0.1, 1.0, 10.0),
+               packings=("uniform", "loose", "dense", "close"), L=32, seeds=2,
+               nsteps=1_000_000, n_check=13):
+    """Relative mass drift |sum rho - B| / B of the float64 map over ``nsteps`` steps.
+
+    No reference run is needed: B is known exactly (summed in longdouble from the start).
+    For each (law, gamma, packing) at D = granlog's bound: granlog's kernel and the
+    compensated float64 twin, at log-spaced checkpoints, and the slope of log(drift)
+    against log(t) over the second half of the run (1/2: a random walk; 1: a systematic
+    drift, the same rounding error every step).
+    """
+    checks = np.unique(np.round(np.logspace(0, math.log10(nsteps), n_check))).astype(np.int64)
+    out = {"L": L, "seeds": seeds, "steps": int(nsteps), "checkpoints": checks.tolist(),
+           "cases": []}
+    for law in laws:
+        for g in gammas:
+            D = stability_bound(g, law)
+            for p in packings:
+                rho0 = np.stack([packing(p, s, L, g, law) for s in range(seeds)])
+                B0 = rho0.astype(np.longdouble).sum(axis=1)
+                kern, comp = rho0.copy(), rho0.copy()
+                lo = np.zeros_like(comp)
+                ek, ec, done = [], [], 0
+                for c in checks:
+                    _kernel_advance(kern, int(c - done), D, g, law, False)
+                    _twin_advance(comp, lo, int(c - done), float(D), float(g),
+                                  K.LAW_CODES[law], True)
+                    done = int(c)
+                    ek.append(float(np.max(np.abs(kern.astype(np.longdouble).sum(1) - B0) / B0)))
+                    ec.append(float(np.max(np.abs((comp.astype(np.longdouble) + lo).sum(1) - B0)
+                                           / B0)))
+                half = checks >= math.sqrt(nsteps) * 10
+                y = np.log(np.maximum(np.array(ek)[half], 1e-30))
+                slope = float(np.polyfit(np.log(checks[half]), y, 1)[0]) if half.sum() > 2 else None
+                out["cases"].append({"law": law, "gamma": g, "D": D, "packing": p,
+                                     "granlog": ek, "compensated": ec, "slope": slope})
+    return out
+
+
 # --------------------------------------------------------------------------- figures
 def _figure(*size):
     from matplotlib.figure import Figure
@@ -835,6 +878,32 @@ def plot_rounding(rnd, path):
     return path
 
 
+def plot_mass_drift(md, path):
+    """Mass drift PNG: granlog's kernel (solid) and the compensated twin (dotted)."""
+    laws = sorted({c["law"] for c in md["cases"]}, key=list(MOBILITIES).index)
+    fig = _figure(5.2 * len(laws), 4.4)
+    axes = fig.subplots(1, len(laws), squeeze=False)[0]
+    t = np.array(md["checkpoints"], float)
+    colours = {}
+    for ax, law in zip(axes, laws, strict=True):
+        for c in (c for c in md["cases"] if c["law"] == law):
+            key = (c["gamma"], c["packing"])
+            col = colours.setdefault(key, f"C{len(colours) % 10}")
+            ax.loglog(t, np.maximum(c["granlog"], 1e-19), "-", color=col, lw=1.2,
+                      label=f"gamma {c['gamma']:g}, {c['packing']}")
+            ax.loglog(t, np.maximum(c["compensated"], 1e-19), ":", color=col, lw=1)
+        eps = np.finfo(np.float64).eps
+        ax.loglog(t, eps * np.sqrt(md["L"] * t), "k--", lw=1, label="eps sqrt(L t)")
+        ax.loglog(t, 1e-17 * t, "k-.", lw=1, label="1e-17 t (systematic)")
+        ax.set_ylim(1e-19, None)
+        ax.set_xlabel("steps")
+        ax.set_ylabel("relative mass drift |sum rho - B| / B")
+        ax.set_title(f"{law}: kernel (solid), compensated twin (dotted), L = {md['L']}")
+        ax.legend(fontsize=6, ncol=2)
+    fig.savefig(path, dpi=110)
+    return path
+
+
 # --------------------------------------------------------------------------- report
 def _stability_table(scan, law):
     res = scan["laws"][law]
@@ -905,6 +974,18 @@ def _report(results, quick):
         md.append(f"| {law} | check vs mpmath ({mp_['dps']} digits, L = {mp_['L']}, "
                   f"{mp_['steps']} steps) | longdouble {mp_['longdouble_vs_mpmath']:.2g}, "
                   f"float64 {mp_['float64_vs_mpmath']:.2g} (max abs rho) | | |")
+    drift = results["mass_drift"]
+    md += ["", "### Mass drift over long runs", "",
+           f"L = {drift['L']}, {drift['seeds']} seeds, D = granlog's bound, "
+           f"{drift['steps']:g} steps; B summed exactly (longdouble) from the start. Slope: "
+           "d log(drift) / d log(t) over the late checkpoints (0.5: random walk, 1: "
+           "systematic).", "", "![mass drift](stability_mass_drift.png)", "",
+           "| law | gamma | packing | granlog kernel | slope | compensated twin |",
+           "|---|---|---|---|---|---|"]
+    for c in drift["cases"]:
+        slope = "" if c["slope"] is None else f"{c['slope']:.2f}"
+        md.append(f"| {c['law']} | {c['gamma']:g} | {c['packing']} | {c['granlog'][-1]:.2g} | "
+                  f"{slope} | {c['compensated'][-1]:.2g} |")
     md.append("")
     return "\n".join(md)
 
@@ -934,7 +1015,8 @@ def run_stress(out_dir, quick=False):
     Returns
     -------
     dict
-        ``stability``, ``extremes``, ``rounding`` (the numbers of the report), ``ok``
+        ``stability``, ``extremes``, ``rounding``, ``mass_drift`` (the numbers of the
+        report), ``ok``
         (no check failed; known defects outside this module count as "issue", not as a
         failure), ``files``, ``wall_s``.
     """
@@ -948,20 +1030,25 @@ def run_stress(out_dir, quick=False):
                               L=16, seeds=1, nsteps=300, crit_gammas=(0.3, 1.0, 3.0, 10.0),
                               iterations=12)
         rnd = rounding(L=8, seeds=2, nsteps=10_000, n_check=12, mp_steps=100)
+        drift = mass_drift(gammas=(0.1, 1.0), packings=("uniform", "dense"), L=16, seeds=1,
+                           nsteps=10_000, n_check=9)
     else:
         scan = stability_scan(gammas=np.logspace(-1, 1, 17), Ds=np.linspace(0.05, 2.0, 40),
                               L=32, seeds=2, nsteps=20_000,
                               crit_gammas=(0.1, 0.2, 0.5, 1.0, 1.8, 2.0, math.e, 3.0, 5.0, 10.0),
                               long_steps=1_000_000)
         rnd = rounding(L=16, seeds=4, nsteps=1_000_000, n_check=25, mp_steps=2_000)
+        drift = mass_drift(L=32, seeds=2, nsteps=1_000_000, n_check=19)
     rows = extremes(quick=quick)
     ok = (all(r["status"] != "fail" for r in rows)
           and all(res["bound_is_safe"] for res in scan["laws"].values())
           and all(res["granlog"]["mass_error"][-1] < 1e-10 for res in rnd["laws"].values()))
+    ok = ok and all(max(c["granlog"]) < MASS_TOL for c in drift["cases"])
     results = {"granlog_version": __version__, "quick": quick, "stability": scan,
-               "extremes": rows, "rounding": rnd, "ok": ok}
+               "extremes": rows, "rounding": rnd, "mass_drift": drift, "ok": ok}
     files = [plot_stability(scan, out / "stability_map.png"),
-             plot_rounding(rnd, out / "stability_rounding.png")]
+             plot_rounding(rnd, out / "stability_rounding.png"),
+             plot_mass_drift(drift, out / "stability_mass_drift.png")]
     results["wall_s"] = time.perf_counter() - t0
     (out / "stress.md").write_text(_report(results, quick))
     files += [out / "stress.md", out / "stress.json"]

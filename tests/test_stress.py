@@ -227,7 +227,8 @@ def test_granlog_stress_quick(tmp_path, capsys):
     code = cli_main(["stress", "--quick", "-o", str(out)])
     text = capsys.readouterr().out
     assert "report in" in text
-    for name in ("stress.md", "stress.json", "stability_map.png", "stability_rounding.png"):
+    for name in ("stress.md", "stress.json", "stability_map.png", "stability_rounding.png",
+                 "stability_mass_drift.png"):
         assert (out / name).stat().st_size > 0
     res = json.loads((out / "stress.json").read_text())
     assert code == (0 if res["ok"] else 1)
