@@ -6,9 +6,9 @@ with walls rho(0) = 1 and rho(L+1) = 0 (so F(1) = F(L+1) = 0) and the guard
 F = 0 where 1 - rho(z-1) <= 0 or rho(z) <= 0. Arrays are 0-based: ``rho[i]`` is
 site z = i + 1 and ``F[i]`` the flux through the bottom face of site i + 1.
 
-The kernels work on a batch of seeds ``rho[n, L]`` in place, seeds spread over
-threads with ``prange``; each seed is independent, so results do not depend on
-the number of threads. The Python driver (:mod:`granlog.solvers.map`) calls
+The kernels work on a batch of seeds ``rho[n, L]`` in place, blocks of seeds spread
+over ``numba.get_num_threads()`` threads; each seed is independent, so results do not
+depend on the number of threads. The Python driver (:mod:`granlog.solvers.map`) calls
 :func:`advance` once per output interval, never per step.
 
 How the step is made fast (``docs/benchmarks.md`` has the measurements)
@@ -302,6 +302,24 @@ def _pool():
         return _POOL
 
 
+def _in_blocks(kernel, rho, args):
+    """Run ``kernel(rho, lo, hi, *args)`` on ``numba.get_num_threads()`` blocks of seeds."""
+    n = rho.shape[0]
+    threads = max(1, min(nb.get_num_threads(), n))
+    if threads == 1:
+        kernel(rho, 0, n, *args)
+        return
+    bounds = [n * t // threads for t in range(threads + 1)]
+    pool = _pool()
+    futures = [pool.submit(kernel, rho, bounds[t], bounds[t + 1], *args)
+               for t in range(1, threads)]
+    try:
+        kernel(rho, bounds[0], bounds[1], *args)
+    finally:
+        for f in futures:
+            f.result()
+
+
 def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site):
     """Advance every seed of ``rho[n, L]`` by ``nsteps`` steps of Eq. (10), in place.
 
@@ -334,22 +352,9 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
     ``prange`` was erratic (0.7x to 2x), that of the pool steady at 1.8-1.9x
     (``benchmarks/map_throughput.py`` measures both).
     """
-    n = rho.shape[0]
     args = (int(nsteps), float(D), 1.0 / float(gamma), int(law), bool(check_range),
             status, bad_step, bad_site)
-    threads = max(1, min(nb.get_num_threads(), n))
-    if threads == 1:
-        _advance_rows(rho, 0, n, *args)
-        return
-    bounds = [n * t // threads for t in range(threads + 1)]
-    pool = _pool()
-    futures = [pool.submit(_advance_rows, rho, bounds[t], bounds[t + 1], *args)
-               for t in range(1, threads)]
-    try:
-        _advance_rows(rho, bounds[0], bounds[1], *args)
-    finally:
-        for f in futures:
-            f.result()
+    _in_blocks(_advance_rows, rho, args)
 
 
 @_pjit
@@ -388,21 +393,12 @@ def _interface_gap(rho, threshold):
     return b, rho[b - 1] - above
 
 
-@_pjit
-def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, check_range,
-                    t_origin, status, bad_step, bad_site):
-    """Step each seed until its interface gap first rises to ``gap_threshold`` from below.
-
-    The gap is rho(b) - rho(b+1) at the interface b (top-most site above ``threshold``).
-    The origin is the first step t >= 1 with gap(t - 1) < gap_threshold <= gap(t); the
-    state is left at that step and ``t_origin`` set. A seed that does not reach it within
-    ``max_steps`` gets ``status = 2``. The steps are those of :func:`advance` (Eq. (10)),
-    bitwise.
-    """
-    n, L = rho.shape
-    inv_gamma = 1.0 / gamma
-    for j in nb.prange(n):
-        buf = np.empty(L + 2)
+@_jit
+def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, max_steps,
+                     check_range, t_origin, status, bad_step, bad_site):
+    L = rho.shape[1]
+    buf = np.empty(L + 2)
+    for j in range(lo, hi):
         _fill_walled(buf, rho[j])
         r = buf[1:L + 1]
         prev = _interface_gap(r, threshold)[1]
@@ -427,15 +423,32 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
             status[j] = 2
 
 
-@_pjit
+def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, check_range,
+                    t_origin, status, bad_step, bad_site):
+    """Step each seed until its interface gap first rises to ``gap_threshold`` from below.
+
+    The gap is rho(b) - rho(b+1) at the interface b (top-most site above ``threshold``).
+    The origin is the first step t >= 1 with gap(t - 1) < gap_threshold <= gap(t); the
+    state is left at that step and ``t_origin`` set. A seed that does not reach it within
+    ``max_steps`` gets ``status = 2``; a range failure (with ``check_range``) sets
+    ``status = 1``, ``bad_step`` and ``bad_site`` as in :func:`advance`. The steps are
+    those of :func:`advance` (Eq. (10)), bitwise; seeds are spread over threads likewise.
+    """
+    args = (float(D), 1.0 / float(gamma), int(law), float(gap_threshold), float(threshold),
+            int(max_steps), bool(check_range), t_origin, status, bad_step, bad_site)
+    _in_blocks(_gap_origin_rows, rho, args)
+
+
+@_jit
 def reduce_observables(rho, threshold, H, interface, gap, bad_site):
     """H = sum z rho(z), interface b and gap of every seed; first invalid site per seed.
 
     ``bad_site[j]`` is the first 0-based site outside [0, 1] (beyond RANGE_TOL) or
-    non-finite, or -1.
+    non-finite, or -1. One thread: O(n L) work per output time, microseconds, while a
+    parallel region costs milliseconds to start on a loaded machine.
     """
     n, L = rho.shape
-    for j in nb.prange(n):
+    for j in range(n):
         r = rho[j]
         h = 0.0
         for i in range(L):
