@@ -439,3 +439,41 @@ def test_one_million_steps_equal_to_1e12():
     K.advance(rho, 1_000_000, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(2))
     ref = twin_steps(rho0, 1_000_000, 1.0, 1.0, "exponential", flux=twin_paper_flux)
     assert _max_rel(rho, ref) < 1e-12
+
+
+# ------------------------------------------------------------------ denormals
+
+
+@numba.njit
+def _mxcsr():
+    return FM.get_mxcsr()
+
+
+def test_flushing_denormals_changes_nothing_above_them(monkeypatch):
+    # D < 1: the empty sites above the interface decay through the denormals
+    rho0 = uniform([2, 3], 200)
+    out = {}
+    for flush in (False, True):
+        monkeypatch.setattr(K, "FLUSH_DENORMALS", flush)
+        rho = rho0.copy()
+        K.advance(rho, 20_000, 0.5, 1.0, K.EXPONENTIAL, False, *outcome(2))
+        out[flush] = rho
+    tiny = np.finfo(float).tiny
+    exact, flushed = out[False], out[True]
+    assert np.any((exact > 0) & (exact < tiny)), "the case was meant to reach denormals"
+    assert not np.any((flushed > 0) & (flushed < tiny))
+    differ = exact != flushed
+    assert np.all(np.maximum(exact, flushed)[differ] < 1e-290)
+    np.testing.assert_allclose(flushed, twin_steps(rho0, 20_000, 0.5, 1.0, "exponential"),
+                               rtol=1e-12, atol=1e-290)
+
+
+def test_advance_restores_the_floating_point_mode():
+    before = _mxcsr()
+    K.advance(uniform([0, 1, 2], 50), 10, 0.5, 1.0, K.EXPONENTIAL, False, *outcome(3))
+    K.advance_prange(uniform([0, 1, 2], 50), 10, 0.5, 1.0, K.EXPONENTIAL, False,
+                     *outcome(3))
+    control = 0xFFC0                                 # rounding, masks, FTZ, DAZ (not flags)
+    assert _mxcsr() & control == before & control
+    # denormal arithmetic still works in the caller
+    assert np.float64(1e-300) * np.float64(1e-10) > 0.0

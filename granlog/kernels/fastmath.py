@@ -27,9 +27,12 @@ and underflow to 0 below -745.13 and overflow to inf above 709.78.
 
 from __future__ import annotations
 
+import platform
+
 import numba as nb
 from llvmlite import ir
 from numba import types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = [
@@ -41,6 +44,9 @@ __all__ = [
     "float_bits",
     "fma",
     "prefer_wide_vectors",
+    "FTZ_DAZ",
+    "get_mxcsr",
+    "set_mxcsr",
 ]
 
 # ---------------------------------------------------------------- LLVM intrinsics
@@ -206,6 +212,59 @@ def prefer_wide_vectors(typingctx):
             # llvmlite only whitelists keyword attributes; a string attribute is written
             # verbatim into the ``define`` line, which LLVM accepts.
             set.add(attrs, f'"prefer-vector-width"="{PREFER_VECTOR_WIDTH}"')
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+# ---------------------------------------------------------------- denormal control
+
+#: MXCSR bits "flush to zero" (denormal results become 0) and "denormals are zero"
+#: (denormal inputs read as 0).
+FTZ_DAZ = 0x8040
+_X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686", "x86")
+
+
+@intrinsic
+def get_mxcsr(typingctx):
+    """The SSE control/status register of the calling thread (0 off x86)."""
+    sig = types.uint32()
+
+    def codegen(context, builder, signature, args):
+        i32 = ir.IntType(32)
+        if not _X86:
+            return ir.Constant(i32, 0)
+        slot = cgutils.alloca_once(builder, i32)
+        fnty = ir.FunctionType(ir.VoidType(), [slot.type])
+        fn = builder.module.declare_intrinsic("llvm.x86.sse.stmxcsr", (), fnty)
+        builder.call(fn, [slot])
+        return builder.load(slot)
+
+    return sig, codegen
+
+
+@intrinsic
+def set_mxcsr(typingctx, value):
+    """Load ``value`` into the SSE control/status register of the calling thread.
+
+    With ``old | FTZ_DAZ`` the arithmetic that follows flushes denormals to 0: on x86
+    every vector instruction that meets a denormal otherwise takes a microcode assist
+    (~100x slower), and states with many near-empty sites (D < 1) are full of them.
+    Restore ``old`` before returning to Python. A no-op off x86.
+    """
+    if not isinstance(value, types.Integer):
+        return None
+    sig = types.none(value)
+
+    def codegen(context, builder, signature, args):
+        if _X86:
+            i32 = ir.IntType(32)
+            v = context.cast(builder, args[0], signature.args[0], types.uint32)
+            slot = cgutils.alloca_once(builder, i32)
+            builder.store(v, slot)
+            fnty = ir.FunctionType(ir.VoidType(), [slot.type])
+            fn = builder.module.declare_intrinsic("llvm.x86.sse.ldmxcsr", (), fnty)
+            builder.call(fn, [slot])
         return context.get_dummy_value()
 
     return sig, codegen

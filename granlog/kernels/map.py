@@ -53,11 +53,12 @@ from concurrent.futures import ThreadPoolExecutor
 import numba as nb
 import numpy as np
 
-from .fastmath import exp_nonpositive, prefer_wide_vectors
+from .fastmath import FTZ_DAZ, exp_nonpositive, get_mxcsr, prefer_wide_vectors, set_mxcsr
 
 __all__ = [
     "EXPONENTIAL",
     "FERMI",
+    "FLUSH_DENORMALS",
     "LAW_CODES",
     "RANGE_TOL",
     "advance",
@@ -75,6 +76,17 @@ LAW_CODES = {"exponential": EXPONENTIAL, "fermi": FERMI}
 
 #: A density further than this outside [0, 1] counts as unstable.
 RANGE_TOL = 1e-9
+
+#: Flush denormals to zero inside :func:`advance`, :func:`advance_prange` and
+#: :func:`find_gap_origin` (the MXCSR FTZ and DAZ bits, set for the duration of the
+#: kernel on its own threads and restored after). Densities and fluxes below 2.2e-308
+#: become 0, which changes no value above that; without it, states of D < 1 runs, whose
+#: empty sites decay through the denormals, run ~40x slower (every implementation does,
+#: numpy and libm loops included: ``docs/benchmarks.md``). Set to False for
+#: IEEE-denormal arithmetic; :func:`step_once`, :func:`flux_pass` and
+#: :func:`update_pass` never flush.
+FLUSH_DENORMALS = True
+_FTZ_DAZ = np.uint32(FTZ_DAZ)
 _LO = -RANGE_TOL
 _HI = 1.0 + RANGE_TOL
 
@@ -272,9 +284,12 @@ def _first_bad_site(rho):
 
 @_jit
 def _advance_rows(rho, lo, hi, nsteps, D, inv_gamma, law, check_range, status, bad_step,
-                  bad_site):
+                  bad_site, flush):
     """Advance seeds ``lo..hi-1`` of ``rho[n, L]`` in place (one thread, no GIL)."""
     L = rho.shape[1]
+    mxcsr = get_mxcsr()
+    if flush:
+        set_mxcsr(mxcsr | _FTZ_DAZ)
     buf = np.empty(L + 2)
     for j in range(lo, hi):
         if status[j] != 0:
@@ -286,6 +301,7 @@ def _advance_rows(rho, lo, hi, nsteps, D, inv_gamma, law, check_range, status, b
             status[j] = 1
             bad_step[j] = k
             bad_site[j] = _first_bad_site(rho[j])
+    set_mxcsr(mxcsr)
 
 
 _POOL = None
@@ -353,26 +369,32 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
     (``benchmarks/map_throughput.py`` measures both).
     """
     args = (int(nsteps), float(D), 1.0 / float(gamma), int(law), bool(check_range),
-            status, bad_step, bad_site)
+            status, bad_step, bad_site, bool(FLUSH_DENORMALS))
     _in_blocks(_advance_rows, rho, args)
 
 
 @_pjit
-def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site):
+def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site,
+                   flush=True):
     """:func:`advance` with the seeds spread over numba's threading layer (``prange``).
 
-    Same arguments and, bitwise, the same results; kept for jitted callers and for
-    the thread-scaling comparison of ``benchmarks/map_throughput.py``.
+    Same arguments (``flush`` plays :data:`FLUSH_DENORMALS`) and, bitwise, the same
+    results; kept for jitted callers and for the thread-scaling comparison of
+    ``benchmarks/map_throughput.py``.
     """
     n, L = rho.shape
     inv_gamma = 1.0 / gamma
     for j in nb.prange(n):
         if status[j] != 0:
             continue
+        mxcsr = get_mxcsr()
+        if flush:
+            set_mxcsr(mxcsr | _FTZ_DAZ)
         buf = np.empty(L + 2)
         _fill_walled(buf, rho[j])
         k = _steps(buf, nsteps, D, inv_gamma, law, check_range)
         _unwall(buf, rho[j])
+        set_mxcsr(mxcsr)
         if k != 0:
             status[j] = 1
             bad_step[j] = k
@@ -395,8 +417,11 @@ def _interface_gap(rho, threshold):
 
 @_jit
 def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, max_steps,
-                     check_range, t_origin, status, bad_step, bad_site):
+                     check_range, t_origin, status, bad_step, bad_site, flush):
     L = rho.shape[1]
+    mxcsr = get_mxcsr()
+    if flush:
+        set_mxcsr(mxcsr | _FTZ_DAZ)
     buf = np.empty(L + 2)
     for j in range(lo, hi):
         _fill_walled(buf, rho[j])
@@ -421,6 +446,7 @@ def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, m
         t_origin[j] = t
         if not found and status[j] == 0:
             status[j] = 2
+    set_mxcsr(mxcsr)
 
 
 def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, check_range,
@@ -435,7 +461,8 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
     those of :func:`advance` (Eq. (10)), bitwise; seeds are spread over threads likewise.
     """
     args = (float(D), 1.0 / float(gamma), int(law), float(gap_threshold), float(threshold),
-            int(max_steps), bool(check_range), t_origin, status, bad_step, bad_site)
+            int(max_steps), bool(check_range), t_origin, status, bad_step, bad_site,
+            bool(FLUSH_DENORMALS))
     _in_blocks(_gap_origin_rows, rho, args)
 
 
