@@ -1,0 +1,306 @@
+"""An independent finite-volume solve of Eq. (6) with FiPy.
+
+The continuity equation Eq. (2)-(3), d rho/dt + d(v rho)/dz = 0, is discretised on a
+``fipy.Grid1D`` of N cells of size dz as
+
+    TransientTerm() + UpwindConvectionTerm(coeff=v) == 0,
+
+with the face velocity v = -D m(alpha) of Eq. (5) built from the two cells on either
+side of each face: alpha = rho_above / (1 - rho_below), i.e. the lag xi of Eq. (7) is
+one cell. Since v <= 0 the upwind cell of every face is the one above, so the face
+flux is v rho_above = -D F_i and the FiPy equation is exactly
+d rho_i/dt = (D/dz)(F_{i+1} - F_i): Eq. (9) for dz = 1, the continuum Eq. (6) as
+dz -> 0. The velocity is 0 on the two exterior faces (the walls of Section III: no
+particle crosses them) and where 1 - rho_below <= 0 (the guard of DESIGN.md).
+
+Time stepping is implicit Euler (first order). The velocity depends on rho, so each
+step is a Picard iteration: ``rho.updateOld()``, the linear extrapolation of the last
+two states as first iterate, then sweeps that rebuild the velocity from the latest
+iterate and solve the linear system with FiPy's LU solver (SciPy suite) until the
+residual of the nonlinear implicit-Euler equations at the new iterate,
+max_i |rho_i - rho_i^old + (dt/dz)(Phi_top - Phi_bottom)| with the face fluxes
+Phi = v(rho) rho_above of the FiPy discretisation, is below ``sweep_tol`` (so a
+converged step costs one sweep more than it solves only when it needs it). A step
+whose sweeps do not converge, or whose densities leave [0, 1] by more than
+``bound_tol``, is rejected and retried with a smaller step.
+
+Default time-step control: the local error of implicit Euler is estimated from the
+distance between the converged state and the explicit predictor,
+LTE ~ dt / (2 dt + dt_prev) max_i |rho_i - rho_i^pred|, and the step is chosen so
+that LTE <= ``tol`` (rejected and shrunk otherwise). Steps grow at most by the factor
+``growth`` per step (geometrically) and never exceed ``h_max (t + tau)``, so long times
+are reached in a number of steps that grows like ln(t). Every requested output time
+is hit exactly. The accepted step ends are returned (``info["schedule"]``), and a
+``schedule`` can be replayed with every step merged (coarser) or split (finer): that is
+how the first-order convergence in dt is measured.
+
+FiPy pitfalls handled here (DESIGN.md): the coefficient is a rank-1 FaceVariable; a
+pure convection equation uses first-order upwind (which is what Eq. (9) is). FiPy
+4.0.3 caches Peclet-dependent stencils (usnistgov/fipy#1223); for a pure upwind term
+the cached upwind weights stay lazily tied to the coefficient, which the tests check
+by comparing ``rebuild=False`` (one term, FaceVariable updated in place: the default,
+~3x cheaper) with ``rebuild=True`` (a new term every sweep), and by checking that a
+velocity change of sign moves the upwind cell. FiPy's LU solver stops refining once
+its residual is below its tolerance times a scale; with the default tolerance a sweep
+can hand back the old iterate (seen: mass off by 5e-7 and density by 5e-4), so the
+suite asks for a relative residual of ``LU_TOLERANCE``.
+"""
+
+from __future__ import annotations
+
+import time as _time
+
+import numpy as np
+
+from .curves import Curves
+
+__all__ = ["solve_fipy", "refine_schedule", "FipyFailure", "face_velocity", "DEFAULT_TOL"]
+
+#: Default local-error target per step of the time-step control (max norm).
+DEFAULT_TOL = 1e-5
+#: Relative residual |L x - b| / |b| asked of FiPy's LU solver in every sweep.
+LU_TOLERANCE = 1e-13
+
+
+class FipyFailure(RuntimeError):
+    """The FiPy solve could not go on (step size collapsed); says where."""
+
+
+def face_velocity(rho, *, gamma, D, law):
+    """Velocities on the N + 1 faces of a column (Eq. (5) with alpha of Eq. (7)).
+
+    Face k (0-based, k = 0 the bottom wall, k = N the top wall) lies between cells
+    k - 1 (below) and k (above). v_k = -D m(rho_k / (1 - rho_{k-1})) for the interior
+    faces, 0 on the walls and where 1 - rho_{k-1} <= 0.
+
+    This is written here, not imported, to keep the FiPy path independent.
+    """
+    rho = np.asarray(rho, dtype=np.float64)
+    v = np.zeros(rho.size + 1)
+    above, below = rho[1:], rho[:-1]
+    void = 1.0 - below
+    ok = void > 0.0
+    alpha = np.where(ok, np.maximum(above, 0.0) / np.where(ok, void, 1.0), 0.0)
+    if law == "exponential":
+        m = np.exp(-alpha / gamma)
+    elif law == "fermi":
+        x = (alpha - 1.0) / gamma
+        e = np.exp(-np.abs(x))
+        m = np.where(x > 0, e / (1.0 + e), 1.0 / (1.0 + e))
+    else:
+        raise ValueError(f"mobility law {law!r} is not 'exponential' or 'fermi'")
+    v[1:-1] = np.where(ok, -D * m, 0.0)
+    return v
+
+
+def refine_schedule(schedule, times, factor):
+    """A step schedule with every step split into ``factor`` equal steps (factor >= 1)
+    or, for ``factor = 1 / k``, with k consecutive steps merged (output times kept).
+
+    Parameters
+    ----------
+    schedule : array_like
+        Increasing step end times of an accepted run (without 0).
+    times : array_like
+        Output times that the new schedule must contain.
+    factor : float
+        2, 4, ... to refine; 0.5, 0.25, ... to coarsen.
+    """
+    sched = np.asarray(schedule, dtype=np.float64)
+    if factor >= 1:
+        k = int(round(factor))
+        starts = np.concatenate([[0.0], sched[:-1]])
+        frac = np.arange(1, k + 1) / k
+        new = (starts[:, None] + (sched - starts)[:, None] * frac[None, :]).ravel()
+    else:
+        k = int(round(1 / factor))
+        new = sched[k - 1::k]
+    keep = np.asarray(times, dtype=np.float64)
+    new = np.union1d(new, keep[keep > 0])
+    return new[new <= sched[-1]]
+
+
+def solve_fipy(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0,
+               tol=DEFAULT_TOL, growth=1.25, h_max=0.2, dt0=None, schedule=None,
+               sweep_tol=None, max_sweeps=30, bound_tol=1e-12, rebuild=False, name=None,
+               convention="lattice", keep_profiles=True, max_steps=2_000_000):
+    """Solve Eq. (6) (dz = 1: Eq. (9)) with FiPy: implicit Euler with Picard sweeps.
+
+    Parameters
+    ----------
+    rho0 : array_like, shape (N,)
+        Initial cell densities in [0, 1].
+    times : array_like
+        Strictly increasing output times (>= 0).
+    gamma, D : float
+        Model parameters.
+    law : {"exponential", "fermi"}
+        Mobility law.
+    dz : float
+        Cell size; the lag xi equals dz.
+    tol : float
+        Target of the estimated local error per step (largest cell error).
+    growth : float
+        Largest ratio of two consecutive steps.
+    h_max : float
+        Steps never exceed ``h_max (t + dz / D)``.
+    dt0 : float, optional
+        First step, default 1e-3 dz / D.
+    schedule : array_like, optional
+        Replay these step end times instead of choosing steps (no error control;
+        see :func:`refine_schedule`). Must contain every output time.
+    sweep_tol : float, optional
+        Sweeps stop when the residual of the implicit equations (in units of rho) is
+        below it; default 1e-3 tol.
+    max_sweeps : int
+        A step whose sweeps have not converged after this many is rejected.
+    bound_tol : float
+        A step leaving [-bound_tol, 1 + bound_tol] is rejected.
+    rebuild : bool
+        Build a new convection term every sweep instead of updating the coefficient
+        of one term (see the module docstring).
+    name, convention, keep_profiles
+        Passed on to :class:`~validation.curves.Curves`.
+    max_steps : int
+        Safety limit on accepted + rejected steps.
+
+    Returns
+    -------
+    Curves
+        ``info`` holds the accepted step ends (``schedule``), the numbers of steps,
+        sweeps and rejected steps, the largest final residual, the largest estimated
+        local error, min/max density seen, and the run time.
+
+    Raises
+    ------
+    FipyFailure
+        When the step size collapses, ``max_steps`` is exceeded or (with a
+        ``schedule``) a step cannot be converged.
+    """
+    import fipy as fp  # noqa: PLC0415 (optional dependency)
+
+    rho0 = np.asarray(rho0, dtype=np.float64)
+    times = np.asarray(times, dtype=np.float64)
+    if np.any(np.diff(times) <= 0) or times[0] < 0:
+        raise ValueError("times must be non-negative and strictly increasing")
+    tau = dz / D
+    dt_next = 1e-3 * tau if dt0 is None else float(dt0)
+    sweep_tol = 1e-3 * tol if sweep_tol is None else float(sweep_tol)
+    replay = None
+    if schedule is not None:
+        replay = np.asarray(schedule, dtype=np.float64)
+        missing = np.setdiff1d(times[times > 0], replay)
+        if missing.size:
+            raise ValueError(f"schedule misses output times {missing[:5]}")
+    n = rho0.size
+    mesh = fp.Grid1D(nx=n, dx=dz)
+    rho = fp.CellVariable(mesh=mesh, value=rho0.copy(), hasOld=True, name="rho")
+    vel = fp.FaceVariable(mesh=mesh, rank=1, value=0.0)
+    solver = fp.LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=10)
+
+    def make_eq():
+        return fp.TransientTerm(var=rho) + fp.UpwindConvectionTerm(coeff=vel, var=rho) == 0
+
+    eq = make_eq()
+    counters = {"sweeps": 0}
+
+    def residual(new, old, dt):
+        v = face_velocity(new, gamma=gamma, D=D, law=law)
+        phi = np.zeros(n + 1)
+        phi[1:-1] = v[1:-1] * new[1:]  # upwind: the cell above each interior face
+        return float(np.max(np.abs(new - old + (dt / dz) * np.diff(phi))))
+
+    def implicit_step(start, guess, dt):
+        """Sweeps of one implicit Euler step; returns (state, converged, residual)."""
+        nonlocal eq
+        rho.setValue(start)
+        rho.updateOld()
+        current = np.array(guess)
+        rho.setValue(current)
+        res = residual(current, start, dt)
+        for _ in range(max_sweeps):
+            if res <= sweep_tol:
+                break
+            vel.setValue(face_velocity(current, gamma=gamma, D=D, law=law)[None, :])
+            if rebuild:
+                eq = make_eq()
+            eq.sweep(var=rho, dt=dt, solver=solver)
+            counters["sweeps"] += 1
+            current = np.array(rho.value)
+            if not np.all(np.isfinite(current)):
+                res = np.inf
+                break
+            res = residual(current, start, dt)
+        ok = bool(res <= sweep_tol and current.min() >= -bound_tol
+                  and current.max() <= 1.0 + bound_tol)
+        return current, ok, res
+
+    out = np.empty((times.size, n))
+    k_out = 0
+    while k_out < times.size and times[k_out] <= 0.0:
+        out[k_out] = rho0
+        k_out += 1
+    t, state = 0.0, rho0.copy()
+    prev_state, dt_prev = None, None
+    steps = rejected = 0
+    worst_res, worst_lte = 0.0, 0.0
+    lo, hi = float(rho0.min()), float(rho0.max())
+    ends = []
+    t_start = _time.perf_counter()
+    k_sched = 0
+    while k_out < times.size:
+        target = times[k_out]
+        if replay is not None:
+            t_end = replay[k_sched]
+            dt = t_end - t
+        else:
+            dt = min(dt_next, h_max * (t + tau))
+            if dt >= target - t or target - t - dt < 1e-9 * dt:
+                dt, t_end = target - t, target
+            else:
+                t_end = t + dt
+        if prev_state is None:
+            pred = state
+        else:
+            pred = state + (dt / dt_prev) * (state - prev_state)
+        new, ok, res = implicit_step(state, np.clip(pred, 0.0, 1.0), dt)
+        lte = 0.0
+        if ok and prev_state is not None:
+            lte = dt / (2.0 * dt + dt_prev) * float(np.max(np.abs(new - pred)))
+        if replay is None and ok and lte > tol:
+            ok = False
+        if not ok:
+            if replay is not None:
+                raise FipyFailure(
+                    f"FiPy sweeps did not converge on the replayed step to t = {t_end:.6g} "
+                    f"(dt = {dt:.3g}, residual {res:.3g})")
+            rejected += 1
+            dt_next = dt * (0.5 if lte == 0.0 else max(0.2, 0.9 * np.sqrt(tol / lte)))
+            if dt_next < 1e-14 * tau or steps + rejected > max_steps:
+                raise FipyFailure(
+                    f"FiPy step size collapsed at t = {t:.6g} (dt = {dt:.3g}, residual "
+                    f"{res:.3g}, densities in [{new.min():.3g}, {new.max():.3g}])")
+            continue
+        steps += 1
+        k_sched += 1
+        worst_res = max(worst_res, res)
+        worst_lte = max(worst_lte, lte)
+        lo, hi = min(lo, float(new.min())), max(hi, float(new.max()))
+        if replay is None:
+            grow = growth if lte == 0.0 else min(growth, 0.9 * np.sqrt(tol / lte))
+            landed = t_end == target and dt < dt_next
+            dt_next = max(dt * grow, dt_next * min(grow, 1.0)) if landed else dt * grow
+        prev_state, dt_prev = state, dt
+        state, t = new, t_end
+        ends.append(t)
+        while k_out < times.size and times[k_out] <= t:
+            out[k_out] = new
+            k_out += 1
+    info = {"steps": steps, "sweeps": counters["sweeps"], "rejected": rejected, "tol": tol,
+            "growth": growth, "h_max": h_max, "replayed": replay is not None,
+            "sweep_tol": sweep_tol, "worst_residual": worst_res, "worst_lte": worst_lte,
+            "min_rho": lo, "max_rho": hi, "rebuild": rebuild,
+            "seconds": _time.perf_counter() - t_start, "schedule": np.array(ends)}
+    label = name or f"fipy dz={dz:g}"
+    return Curves.from_profiles(label, times, out, dz=dz, convention=convention,
+                                keep=keep_profiles, info=info)
