@@ -8,8 +8,8 @@ Three measurements, all on a ``LocalCluster`` of worker processes (one thread ea
 2. **Per-task overhead** of the scheduler: a sweep of 64 members that do almost no
    work (t_max = 1, L = 16); overhead = (wall x workers - time inside the tasks) / tasks.
 3. **Memory peak** of ``granlog run`` on a sweep with profiles, at two sizes (16 and 64
-   members; 8 and 32 with ``quick``): resident memory of the driver and of all its
-   workers, sampled every 20 ms.
+   members; 8 and 32 with ``quick``, on the threaded scheduler to skip the cluster's
+   start-up): resident memory of the driver and of all its workers, sampled every 20 ms.
    Profiles stream to the task store and then, block by block, to the archive, so the
    peak must not grow with the size of the sweep.
 
@@ -76,7 +76,7 @@ def _tree_rss(proc):
     return main, kids
 
 
-def _memory_run(scene, workdir):
+def _memory_run(scene, workdir, scheduler=None):
     """Peak RSS of ``granlog run`` (driver, and driver + workers) on ``scene``."""
     import psutil
 
@@ -84,9 +84,9 @@ def _memory_run(scene, workdir):
     scene.to_toml(scene_file)
     out = workdir / f"mem{len(scene.sweep['gamma'])}.nc"
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "granlog.cli", "run", str(scene_file), "-o",
-                             str(out), "--no-progress"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    cmd = [sys.executable, "-m", "granlog.cli", "run", str(scene_file), "-o", str(out),
+           "--no-progress"] + (["--scheduler", scheduler] if scheduler else [])
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     ps = psutil.Process(proc.pid)
     peak_main = peak_total = 0
     while proc.poll() is None:
@@ -120,7 +120,8 @@ def _plot(res, path):
               color=["tab:blue", "tab:orange"])
     ax[0].set_xlabel("workers")
     ax[0].set_ylabel("wall time of 64 tasks (s)")
-    ax[0].set_title(f"speed-up {sp['speedup']:.2f} (ideal 2)")
+    ax[0].set_title(f"speed-up {sp['speedup']:.2f}, concurrency "
+                    f"{sp['runs'][1]['concurrency']:.2f} (ideal 2)")
     ov = res["overhead"]
     ax[1].bar([str(r["workers"]) for r in ov["runs"]],
               [r["overhead_per_task_ms"] for r in ov["runs"]], color="tab:gray")
@@ -132,7 +133,8 @@ def _plot(res, path):
     x = [r["profile_bytes"] * mb for r in mem]
     ax[2].plot(x, [r["peak_driver_bytes"] * mb for r in mem], "o-", label="driver")
     ax[2].plot(x, [r["peak_total_bytes"] * mb for r in mem], "s-", label="driver + workers")
-    ax[2].plot(x, x, "k:", label="profile data (if held)")
+    held = [mem[0]["peak_driver_bytes"] * mb + (v - x[0]) for v in x]
+    ax[2].plot(x, held, "k:", label="driver, if the profiles were held")
     ax[2].set_xlabel("profile data of the sweep (MiB)")
     ax[2].set_ylabel("peak resident memory (MiB)")
     ax[2].set_title("sweep with profiles")
@@ -148,7 +150,7 @@ def main(out_dir, quick=False):
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    L, t_max, seeds = (128, 3e4, 1) if quick else (256, 2e5, 2)
+    L, t_max, seeds = (128, 2e5, 1) if quick else (256, 2e5, 2)
     grid = {"gamma": np.round(np.linspace(0.6, 2.0, 8), 3).tolist(),
             "D": np.round(np.linspace(0.2, 0.9, 8), 3).tolist()}
     work = Scene(L=L, seeds=seeds, t_max=t_max, n_times=20, sweep=grid)
@@ -159,12 +161,15 @@ def main(out_dir, quick=False):
 
     mem_L, mem_seeds, mem_times = (512, 4, list(range(0, 500, 5))) if quick else (
         512, 4, list(range(0, 2000, 10)))
+    # quick: Dask's threaded scheduler (no cluster start-up, so that it stays short);
+    # full: the default of `granlog run`, a LocalCluster
+    mem_scheduler = "threads" if quick else None
     mem = []
     with tempfile.TemporaryDirectory(prefix="granlog-scaling-") as tmp:
         for n_gamma in (8, 32) if quick else (16, 64):
             s = Scene(L=mem_L, seeds=mem_seeds, times=mem_times, profiles=True,
                       sweep={"gamma": np.round(np.linspace(0.6, 2.0, n_gamma), 4).tolist()})
-            mem.append(_memory_run(s, Path(tmp)))
+            mem.append(_memory_run(s, Path(tmp), mem_scheduler))
     d_data = mem[1]["profile_bytes"] - mem[0]["profile_bytes"]
     d_driver = mem[1]["peak_driver_bytes"] - mem[0]["peak_driver_bytes"]
     res = {
@@ -173,6 +178,7 @@ def main(out_dir, quick=False):
                     "runs": runs, "speedup": speedup},
         "overhead": {"scene": {"L": 16, "t_max": 1.0, "members": 64}, "runs": over},
         "memory": {"scene": {"L": mem_L, "seeds": mem_seeds, "n_times": len(mem_times)},
+                   "scheduler": mem_scheduler or "LocalCluster",
                    "runs": mem, "driver_growth_per_data_growth": d_driver / d_data},
         "quick": quick,
     }
@@ -203,7 +209,8 @@ def main(out_dir, quick=False):
           for r in over],
         "",
         f"## Memory peak of `granlog run` with profiles (L = {mem_L}, {mem_seeds} seeds, "
-        f"{len(mem_times)} output times)",
+        f"{len(mem_times)} output times; "
+        f"{'threaded scheduler' if quick else 'default LocalCluster'})",
         "",
         "| members | profile data (MiB) | archive (MiB) | peak driver (MiB) | "
         "peak driver + workers (MiB) | wall (s) |",
