@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["main", "CONFIG", "QUICK_CONFIG", "ship"]
+__all__ = ["main", "CONFIG", "QUICK_CONFIG", "ship", "replot"]
 
 #: The benchmark's scene (full run).
 CONFIG = {
@@ -49,7 +49,7 @@ CONFIG = {
     "t_max": 1e8,
     "n_times": 33,
     "late_from": 1e4,
-    "ode_rtols": [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10],
+    "ode_rtols": [1e-3, 3e-4, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10],
     "bdf_rtols": [1e-5, 1e-6, 1e-7, 1e-8],
     "cvode_rtols": [1e-6, 1e-8, 1e-10],
     "repeats": 3,
@@ -95,17 +95,20 @@ def _scene(cfg, solver, **kw):
 def _timed(fn, repeats, warmup=True):
     """Run ``fn`` once to warm up (if ``warmup``), then ``repeats`` times (>= 1).
 
-    Returns the minimum time and the last value.
+    Returns the minimum CPU time of the process (``time.process_time``: every solver
+    here runs on one thread, and CPU time is what a shared machine does not inflate),
+    the minimum wall time, and the last value.
     """
     if warmup:
         fn()
-    best = math.inf
+    best_cpu = best_wall = math.inf
     value = None
     for _ in range(max(1, repeats)):
-        t0 = time.perf_counter()
+        c0, w0 = time.process_time(), time.perf_counter()
         value = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, value
+        best_cpu = min(best_cpu, time.process_time() - c0)
+        best_wall = min(best_wall, time.perf_counter() - w0)
+    return best_cpu, best_wall, value
 
 
 def _density_from_profiles(y, B):
@@ -290,12 +293,13 @@ def _measure(cfg, out_dir, log):
 
     def record(solver, label, go, to_density, repeats=reps, warmup=True, **kw):
         try:
-            sec, val = _timed(go, repeats, warmup)
+            sec, wall, val = _timed(go, repeats, warmup)
             e_all, e_late = _errors(to_density(val), ref, times, late)
-            ent = _entry(solver, label, seconds=sec, error=e_all, error_late=e_late, **kw)
+            ent = _entry(solver, label, seconds=sec, wall_seconds=wall, error=e_all,
+                         error_late=e_late, **kw)
         except Exception as exc:  # noqa: BLE001 (a failure is a result here)
-            ent = _entry(solver, label, seconds=math.nan, error=math.inf,
-                         error_late=math.inf, status="failed",
+            ent = _entry(solver, label, seconds=math.nan, wall_seconds=math.nan,
+                         error=math.inf, error_late=math.inf, status="failed",
                          message=f"{type(exc).__name__}: {exc}"[:400], **kw)
         entries.append(ent)
         log(f"{label}: {ent['status']} {ent['seconds']:.4g} s, error {ent['error']:.3g}")
@@ -337,6 +341,11 @@ def _measure(cfg, out_dir, log):
     y0 = _initial(cfg)[None, :]
     record("meanfield", "meanfield (Eq. 23, k = 1)",
            lambda: solve_meanfield(_scene(cfg, "meanfield"), y0, times),
+           lambda r: r.density[0])
+    # the dH/dt balance's prefactor, for information (auto keeps the scene's k)
+    record("meanfield-k2", "meanfield (Eq. 23, k = 2)",
+           lambda: solve_meanfield(_scene(cfg, "meanfield", meanfield_prefactor=2.0), y0,
+                                   times),
            lambda r: r.density[0])
     ent = record("asymptotic", "asymptotic (Eq. 30)",
                  lambda: solve_asymptotic(_scene(cfg, "asymptotic"), y0, times),
@@ -381,7 +390,8 @@ def _goal(entries, cfg):
     full = cfg["L"] == 1024 and cfg["t_max"] >= 1e8
     met = best["seconds"] <= 0.5 and full
     text = (f"ode reaches t = {cfg['t_max']:g} at L = {cfg['L']} with max error "
-            f"{best['error']:.2g} <= 1e-7 in {best['seconds']:.3f} s (rtol = {best['rtol']:g})")
+            f"{best['error']:.2g} <= 1e-7 in {best['seconds']:.3f} s of CPU "
+            f"(rtol = {best['rtol']:g})")
     if not full:
         text += "; the 0.5 s goal (L = 1024, t = 1e8) is checked by the full run"
     return {"met": bool(met), "rtol": best["rtol"], "seconds": best["seconds"],
@@ -403,35 +413,43 @@ def _write_md(path, result):
         f"{ref['agreement']:.2g} in density.",
         "",
         f"Error = max |density - reference| over all times (and over t >= "
-        f"{cfg['late_from']:g}); time = min of {cfg['repeats']} runs after a warm-up "
-        "(peers: one fewer; the map: one run).",
+        f"{cfg['late_from']:g}); time = CPU time of the process, min of {cfg['repeats']} "
+        "runs after a warm-up (peers: one fewer; the map: one run); wall time beside it "
+        "(inflated when the machine is shared).",
         "",
-        "| solver | setting | time (s) | max error | error t >= late | status |",
-        "|---|---|---:|---:|---:|---|",
+        "| solver | setting | CPU (s) | wall (s) | steps | max error | error t >= late "
+        "| status |",
+        "|---|---|---:|---:|---:|---:|---:|---|",
     ]
     for e in result["entries"]:
         setting = f"rtol {e['rtol']:g}, atol {e['atol']:g}" if "rtol" in e else ""
         sec = "" if not math.isfinite(e["seconds"]) else f"{e['seconds']:.4g}"
+        wall = "" if not math.isfinite(e["wall_seconds"]) else f"{e['wall_seconds']:.4g}"
+        steps = str(e.get("steps", ""))
         status = e["status"] + (f" ({e['message']})" if e["message"] else "")
-        lines.append(f"| {e['label']} | {setting} | {sec} | {e['error']:.3g} | "
-                     f"{e['error_late']:.3g} | {status} |")
+        lines.append(f"| {e['label']} | {setting} | {sec} | {wall} | {steps} | "
+                     f"{e['error']:.3g} | {e['error_late']:.3g} | {status} |")
     lines += ["", f"Goal: {result['goal']['text']}" + (" (met)" if result["goal"]["met"]
-                                                       else " (not met)")]
+                                                       else " (not met)"),
+              "", "Speed-up over scipy solve_ivp BDF (same rhs and analytic Jacobian) at "
+              "equal error (ode time interpolated log-log between its runs):"]
     for s in result["speedup"]:
-        lines.append(f"- at error {s['error']:.2g}: solve_ivp BDF {s['bdf_seconds']:.3g} s, "
+        lines.append(f"- error {s['error']:.2g}: solve_ivp BDF {s['bdf_seconds']:.3g} s, "
                      f"ode {s['ode_seconds_at_equal_error']:.3g} s -> {s['ratio']:.0f}x")
     lines += ["", f"Machine: {result['machine']}", ""]
     Path(path).write_text("\n".join(lines))
 
 
 def _plot(path, result):
+    result = _unfinite(result)
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     styles = {"ode": ("o-", "C0"), "scipy-bdf": ("s-", "C1"), "cvode": ("^-", "C2"),
-              "map": ("D", "C3"), "meanfield": ("v", "C4"), "asymptotic": ("P", "C5")}
+              "map": ("D", "C3"), "meanfield": ("v", "C4"), "meanfield-k2": ("^", "C6"),
+              "asymptotic": ("P", "C5")}
     fig, ax = plt.subplots(figsize=(7, 5))
     ok = [e for e in result["entries"] if e["status"] == "ok" and math.isfinite(e["error"])]
     finite_errs = [e["error"] for e in ok if e["error"] > 0]
@@ -449,10 +467,20 @@ def _plot(path, result):
                 ax.loglog([x], [top], "x", color=color, ms=10)
                 ax.annotate(f"{e['label']}: undefined/failed", (x, top), fontsize=7,
                             color=color)
+    for e in result["entries"]:  # an entry undefined early on: show its late error
+        if e["solver"] == "asymptotic" and math.isfinite(e.get("error_late") or math.inf):
+            ax.loglog([e["seconds"]], [e["error_late"]], "P", mfc="none",
+                      color=styles["asymptotic"][1],
+                      label=f"asymptotic, t >= {result['config']['late_from']:g} only")
+    agree = result["reference"]["agreement"]
+    ax.set_ylim(bottom=agree / 30)
+    ax.axhspan(agree / 30, agree, color="grey", alpha=0.15, lw=0)
+    ax.text(ax.get_xlim()[0] * 1.5 if ax.get_xlim()[0] > 0 else 1e-4, agree * 1.3,
+            f"reference methods agree to {agree:.1g}", fontsize=7, color="grey")
     ax.axhline(1e-7, color="grey", lw=0.8, ls=":")
     ax.axvline(0.5, color="grey", lw=0.8, ls=":")
     cfg = result["config"]
-    ax.set_xlabel("run time (s, min of repeats)")
+    ax.set_xlabel("CPU time (s, min of repeats)")
     ax.set_ylabel("max |density - reference|")
     ax.set_title(f"Work-precision, L = {cfg['L']}, t up to {cfg['t_max']:g}")
     ax.grid(True, which="both", alpha=0.3)
@@ -519,6 +547,27 @@ def _finite(x):
     if isinstance(x, float | np.floating):
         return float(x) if math.isfinite(x) else None
     return x
+
+
+def _unfinite(result):
+    """Inverse of :func:`_finite` for the numbers the plot reads (None -> inf / nan)."""
+    out = dict(result)
+    ents = []
+    for e in result["entries"]:
+        e = dict(e)
+        for k in ("error", "error_late"):
+            e[k] = math.inf if e.get(k) is None else e[k]
+        for k in ("seconds", "wall_seconds"):
+            e[k] = math.nan if e.get(k) is None else e[k]
+        ents.append(e)
+    out["entries"] = ents
+    return out
+
+
+def replot(json_path, png_path=None):
+    """Redraw the PNG from a written ``work_precision.json``."""
+    src = Path(json_path)
+    _plot(png_path or src.with_suffix(".png"), json.loads(src.read_text()))
 
 
 def ship(json_path, package_dir=None):

@@ -11,8 +11,9 @@ Candidates are the approximations of Eq. (9) that granlog offers for a scene:
 
 The map (Eq. (10)) is a different discretisation and the peers (scipy BDF, CVODE) are
 not granlog solvers: they are in the table but never picked. A candidate is eligible
-when its measured max error over all benchmark times is <= ``target_error``; the one
-with the least measured time wins. The pick is recorded in the result attrs
+when its measured max error over all benchmark times (floored at the agreement of the
+two reference methods, below which nothing is measured) is <= ``target_error``; the one
+with the least measured CPU time wins. The pick is recorded in the result attrs
 (``solver_picked``, ``picked_rtol``/``picked_atol`` for the ode, ``picked_error``,
 ``picked_seconds`` and ``work_precision_config``).
 
@@ -94,13 +95,20 @@ def pick_solver(target_error, *, profiles=False, table=None):
              and _finite(e.get("error")) and _finite(e.get("seconds"))]
     if not cands:
         raise SceneError("the work-precision table holds no usable entry for solver = 'auto'")
-    ok = [e for e in cands if e["error"] <= target_error]
+    # an error below the agreement of the two reference methods is not measured
+    floor = (table.get("reference") or {}).get("agreement") or 0.0
+
+    def err(e):
+        return max(e["error"], floor)
+
+    ok = [e for e in cands if err(e) <= target_error]
     if not ok:
-        best = min(cands, key=lambda e: e["error"])
+        best = min(cands, key=err)
         raise SceneError(
             f"target_error = {target_error!r} is below what any solver reaches on the "
-            f"measured work-precision data: the best is {best['error']:.3g} "
-            f"({best['label']}); raise target_error to >= {best['error']:.3g}"
+            f"measured work-precision data: the best is {err(best):.3g} "
+            f"({best['label']}{', the reference uncertainty' if err(best) == floor else ''})"
+            f"; raise target_error to >= {err(best):.3g}"
         )
     return min(ok, key=lambda e: (e["seconds"], e["error"]))
 

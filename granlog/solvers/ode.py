@@ -271,6 +271,7 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
     t_origin = np.empty(n) if scene.origin == "gap" else None
     stats = np.zeros((n, K.N_STATS), dtype=np.int64)
     drift = np.zeros(n)
+    h_over_t = np.zeros(n)
 
     for j in range(n):
         what = f"ode, seed {seeds[j]}"
@@ -306,10 +307,14 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
         rho_last[j] = it.y
         t_last[j] = ta[-1]
         stats[j] = it.stats
+        h_over_t[j] = it.h / it.t if it.t > 0 else math.nan
 
     tot = stats.sum(axis=0)
     attrs = {"method": METHOD, "rtol": float(scene.rtol), "atol": float(scene.atol),
-             "max_mass_drift": float(drift.max())}
+             "max_mass_drift": float(drift.max()),
+             # next proposed step over the time reached (smallest over seeds): a
+             # collapsing step size would show here
+             "h_over_t_last": float(min((v for v in h_over_t if v == v), default=math.nan))}
     for name, v in zip(K.STAT_NAMES, tot, strict=True):
         attrs[name] = int(v)
     if t_origin is not None:
