@@ -297,3 +297,22 @@ def test_reaches_1e12(L, law, gamma):
     assert 0.0 <= res.rho_last.min() and res.rho_last.max() <= 1.0
     assert np.all(np.diff(res.density[0]) >= -1e-12)
     assert 0.9 < res.density[0, -1] < 1.0
+    assert res.attrs["h_over_t_last"] > 1e-2  # no step-size collapse
+    assert res.attrs["singular"] == 0 and res.attrs["nonfinite"] == 0
+
+
+# --------------------------------------------------------------------- end to end
+@pytest.mark.parametrize("solver", ["ode", "meanfield", "asymptotic", "auto"])
+def test_run_builds_the_dataset(solver):
+    import granlog
+
+    sc = Scene(L=32, solver=solver, seeds=2, t_max=1e5, n_times=6, origin="gap",
+               target_error=1e-6)
+    ds = granlog.run(sc, progress=False)
+    assert ds.sizes["seed"] == 2 and ds.sizes["time"] == 7
+    assert {"density", "H", "interface", "gap", "mass", "t_origin"} <= set(ds.data_vars)
+    assert np.all(np.isfinite(ds["density"].values))
+    assert np.all(np.diff(ds["density"].values, axis=1) >= -1e-12)
+    if solver == "auto":
+        assert ds.attrs["solver_picked"] == "ode"
+    assert ("rho_last" in ds) == (solver in ("ode", "auto"))
