@@ -106,9 +106,9 @@ def test_tridiagonal_lu_reports_singular():
 
 
 # --------------------------------------------------------------------- accuracy
-@pytest.mark.parametrize("law", LAWS)
-def test_ode_matches_independent_scipy_reference_early_times(law):
-    L, gamma, D = 40, 0.8, 1.0
+@pytest.mark.parametrize("law, D", [("exponential", 1.0), ("fermi", 1.7)])
+def test_ode_matches_independent_scipy_reference_early_times(law, D):
+    L, gamma = 40, 0.8
     y0 = _profiles(L, [5])
     times = np.array([0.0, 0.5, 3.0, 20.0, 150.0, 600.0])
     sc = Scene(L=L, gamma=gamma, D=D, mobility=law, solver="ode", rtol=1e-9, atol=1e-13)
