@@ -44,7 +44,9 @@ def check_real(name, value, *, lo=None, hi=None, lo_open=False, hi_open=False):
         raise SceneError(f"{name} = {_fmt(value)} is not a real number")
     value = float(value)
     if not math.isfinite(value):
-        raise SceneError(f"{name} = {value} is not finite: allowed {_range(lo, hi, lo_open, hi_open)}")
+        raise SceneError(
+            f"{name} = {value} is not finite: allowed {_range(lo, hi, lo_open, hi_open)}"
+        )
     bad_lo = lo is not None and (value <= lo if lo_open else value < lo)
     bad_hi = hi is not None and (value >= hi if hi_open else value > hi)
     if bad_lo or bad_hi:

@@ -418,7 +418,9 @@ class Scene:
             Unknown keys, or an invalid field (the message names the field and the range).
         """
         if not isinstance(data, dict):
-            raise SceneError(f"scene {label}: expected a table of fields, got {type(data).__name__}")
+            raise SceneError(
+                f"scene {label}: expected a table of fields, got {type(data).__name__}"
+            )
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(map(str, data)) - known)
         if unknown:

@@ -837,7 +837,7 @@ def plot_stability(scan, path):
         ax.set_xlabel("gamma")
         ax.set_ylabel("D")
         ax.set_title(f"{law} mobility: map Eq. (10), L = {scan['L']}, {scan['nsteps']:g} steps")
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=7, loc="lower left")
     fig.colorbar(mesh, ax=list(axes), label="fraction of (packing, seed) runs that stay valid")
     fig.savefig(path, dpi=110)
     return path
@@ -884,11 +884,14 @@ def plot_mass_drift(md, path):
     fig = _figure(5.2 * len(laws), 4.4)
     axes = fig.subplots(1, len(laws), squeeze=False)[0]
     t = np.array(md["checkpoints"], float)
-    colours = {}
+    from matplotlib import colormaps
+
+    keys = sorted({(c["gamma"], c["packing"]) for c in md["cases"]})
+    cmap = colormaps["tab20"]
+    colours = {k: cmap(i % 20) for i, k in enumerate(keys)}
     for ax, law in zip(axes, laws, strict=True):
         for c in (c for c in md["cases"] if c["law"] == law):
-            key = (c["gamma"], c["packing"])
-            col = colours.setdefault(key, f"C{len(colours) % 10}")
+            col = colours[(c["gamma"], c["packing"])]
             ax.loglog(t, np.maximum(c["granlog"], 1e-19), "-", color=col, lw=1.2,
                       label=f"gamma {c['gamma']:g}, {c['packing']}")
             ax.loglog(t, np.maximum(c["compensated"], 1e-19), ":", color=col, lw=1)

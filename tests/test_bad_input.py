@@ -44,17 +44,21 @@ def _scene_file(tmp_path, text, name="scene.toml"):
         ("times = [0, 3, 2]\n", r"is not strictly increasing"),
         ('times = ["a"]\n', r"times = \['a'\] is not a list of numbers"),
         ("L = 4\ninitial = [0.5, 0.5]\n", r"initial has shape \(2,\): allowed \(4,\)"),
-        ("L = 2\ninitial = [0.5, 1.5]\n", r"initial holds densities from 0.5 to 1.5: allowed \[0, 1\]"),
+        ("L = 2\ninitial = [0.5, 1.5]\n",
+         r"initial holds densities from 0.5 to 1.5: allowed \[0, 1\]"),
         ("L = 2\ninitial = [0.0, 0.0]\n", r"initial is all zeros: the column is empty"),
         ("low = 0.0\nhigh = 0.0\n", r"low = high = 0: the column is empty"),
         ("low = 0.8\nhigh = 0.2\n", r"low = 0.8 > high = 0.2"),
         ("t_max = 1979-05-27\n", r"t_max = datetime.date\(1979, 5, 27\) is not a real number"),
         ("gamma = nan\n", r"gamma = nan is not finite"),
-        ("gamma = 1e-300\n", r"gamma = 1e-300 is out of range: allowed > 0 and within \[1e-100, 1e\+100\]"),
-        ("gamma = 3.0\nD = 1.0\n", r"D = 1.0 is above the stability bound of the map for gamma = 3.0"),
+        ("gamma = 1e-300\n",
+         r"gamma = 1e-300 is out of range: allowed > 0 and within \[1e-100, 1e\+100\]"),
+        ("gamma = 3.0\nD = 1.0\n",
+         r"D = 1.0 is above the stability bound of the map for gamma = 3.0"),
         # huge sizes
         ("L = 1000000000\n", r"L = 1000000000 is out of range: allowed \[2, 100000000\]"),
-        ("L = 100000\nseeds = 100000\n", r"seeds x L = 100000 x 100000 = 1e\+10 densities is too large"),
+        ("L = 100000\nseeds = 100000\n",
+         r"seeds x L = 100000 x 100000 = 1e\+10 densities is too large"),
         ("L = 100000\nseeds = 1000\nprofiles = true\nn_times = 100\n",
          r"profiles = true needs seeds x times x L = 1000 x 101 x 100000"),
         ("t_max = 1e300\n", r"t_max = 1e\+300 is out of range: allowed \(0.0, 1e\+15\]"),
@@ -188,8 +192,8 @@ def test_variable_missing(tmp_path, run_ds, var):
 def test_variable_with_wrong_dims(tmp_path, run_ds):
     bad = run_ds.assign(density=(("time", "seed"), run_ds["density"].values.T))
     p = to_netcdf(bad, tmp_path / "RUN.nc")
-    with pytest.raises(ArchiveError, match=re.escape(f"archive {p}: variable density has dims "
-                                                     "('time', 'seed'), expected ('seed', 'time')")):
+    msg = f"archive {p}: variable density has dims ('time', 'seed'), expected ('seed', 'time')"
+    with pytest.raises(ArchiveError, match=re.escape(msg)):
         open_archive(p)
 
 

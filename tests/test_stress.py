@@ -39,7 +39,7 @@ def test_fermi_sharp_bound_exceeds_granlog_bound_at_moderate_gamma():
 @pytest.mark.parametrize("law, gamma", [("exponential", 3.0), ("exponential", 10.0),
                                          ("fermi", 3.0), ("fermi", 10.0)])
 def test_worst_packing_breaks_just_above_the_bound_at_step_1_site_1(law, gamma):
-    """Upper side: rho(1) = 1 - eps over the wall, alpha* eps above it: rho'(1) = 1 + eps (D M - 1)."""
+    """Upper side: rho(1) = 1 - eps over the wall, alpha* eps above: rho'(1) = 1 + eps (D M - 1)."""
     bound = S.sharp_bound(gamma, law)
     init = S.packing("worst", 0, 32, gamma, law)
     eps = 1 - init[0]
@@ -75,7 +75,8 @@ def test_fermi_runs_stay_valid_between_granlog_bound_and_sharp_bound():
 
 
 def test_classify_agrees_with_the_driver():
-    for law, gamma, D in [("exponential", 5.0, 0.6), ("fermi", 0.3, 1.2), ("exponential", 1.0, 1.2)]:
+    cases = [("exponential", 5.0, 0.6), ("fermi", 0.3, 1.2), ("exponential", 1.0, 1.2)]
+    for law, gamma, D in cases:
         rows = np.stack([S.packing("uniform", s, 24) for s in range(3)])
         res = S.classify(gamma, D, law, rows, 500)
         j = int(np.flatnonzero(~res["valid"])[0])
@@ -157,7 +158,8 @@ def test_uniform_start_first_step_is_exact(law):
     ds = run(Scene(L=L, mobility=law, low=c, high=c, times=[0, 1], profiles=True),
              progress=False)
     r1 = ds["rho"].values[0, 1]
-    f = c * (math.exp(-c / (1 - c)) if law == "exponential" else 1 / (1 + math.exp(c / (1 - c) - 1)))
+    a = c / (1 - c)
+    f = c * (math.exp(-a) if law == "exponential" else 1 / (1 + math.exp(a - 1)))
     assert np.all(r1[1:-1] == c)
     assert r1[0] == pytest.approx(c + f, abs=1e-16) and r1[-1] == pytest.approx(c - f, abs=1e-16)
     assert r1.sum() == pytest.approx(c * L, rel=1e-15)

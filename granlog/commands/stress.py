@@ -20,16 +20,18 @@ def main(args):
     counts = {}
     for row in res["extremes"]:
         counts[row["status"]] = counts.get(row["status"], 0) + 1
-    print(f"stability map: granlog's bound safe for "
+    print("stability map: granlog's bound safe for "
           + ", ".join(f"{law} {'yes' if r['bound_is_safe'] else 'NO'}"
                       for law, r in res["stability"]["laws"].items()))
     print("extremes: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
     for row in res["extremes"]:
         if row["status"] in ("fail", "issue"):
-            print(f"  {row['status']}: {row['case']} ({row['setup']}): {row['note'] or row['measured']}")
+            detail = row["note"] or row["measured"]
+            print(f"  {row['status']}: {row['case']} ({row['setup']}): {detail}")
     for law, r in res["rounding"]["laws"].items():
+        g = r["granlog"]
         print(f"rounding ({law}, {res['rounding']['steps']:g} steps): density error "
-              f"{r['granlog']['density_error'][-1]:.2g}, mass error {r['granlog']['mass_error'][-1]:.2g}")
+              f"{g['density_error'][-1]:.2g}, mass error {g['mass_error'][-1]:.2g}")
     print(f"report in {args.output}/stress.md ({res['wall_s']:.0f} s): "
           f"{'pass' if res['ok'] else 'FAIL'}")
     return 0 if res["ok"] else 1
