@@ -60,13 +60,10 @@ def _profiles(n, L, seed0=0):
     return np.stack([np.random.default_rng(seed0 + s).uniform(0.0, 1.0, L) for s in range(n)])
 
 
-def measure(call, updates_per_step, *, target_s, repeats):
-    """Time ``call(nsteps)``: minimum and median ns per site update over ``repeats``.
-
-    ``nsteps`` is chosen so that one repeat lasts about ``target_s`` seconds.
-    """
+def _calibrate(call, target_s):
+    """Steps per call so that ``call(nsteps)`` lasts about ``target_s`` seconds."""
     call(1)
-    nsteps, dt = 1, 0.0
+    nsteps = 1
     while True:
         t0 = time.perf_counter()
         call(nsteps)
@@ -74,15 +71,26 @@ def measure(call, updates_per_step, *, target_s, repeats):
         if dt >= target_s / 4 or nsteps >= 1 << 30:
             break
         nsteps *= 4
-    nsteps = max(1, int(nsteps * target_s / max(dt, 1e-9)))
-    times = []
+    return max(1, int(nsteps * target_s / max(dt, 1e-9)))
+
+
+def measure(cases, *, repeats):
+    """Time several implementations, round-robin, so that all see the same machine load.
+
+    ``cases`` maps a name to ``(call, updates_per_step, target_s)``; ``call(nsteps)``
+    does ``nsteps`` steps, and is timed ``repeats`` times with ``nsteps`` calibrated to
+    last about ``target_s``. Returns name -> minimum and median ns per site update.
+    """
+    plan = {k: (c, u, _calibrate(c, t)) for k, (c, u, t) in cases.items()}
+    times = {k: [] for k in plan}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        call(nsteps)
-        times.append(time.perf_counter() - t0)
-    per = np.array(times) / (nsteps * updates_per_step) * 1e9
-    return {"ns_min": float(per.min()), "ns_median": float(np.median(per)),
-            "nsteps": int(nsteps), "repeats": int(repeats)}
+        for k, (call, updates, nsteps) in plan.items():
+            t0 = time.perf_counter()
+            call(nsteps)
+            times[k].append((time.perf_counter() - t0) / (nsteps * updates) * 1e9)
+    return {k: {"ns_min": float(np.min(v)), "ns_median": float(np.median(v)),
+                "nsteps": int(plan[k][2]), "repeats": int(repeats)}
+            for k, v in times.items()}
 
 
 def _granlog_call(rho, D=1.0, gamma=1.0, law=0, check_range=False, variant="advance"):
@@ -156,44 +164,79 @@ def _peers(quick):
 
     numba.set_num_threads(1)
     target = 0.003
-    reps = 25 if quick else 80
-    rows = {}
+    cases = {}
     warm = _profiles(1, L_REF)
     _granlog_call(warm)(2000)                    # a compacting state, as in real runs
-    rows["granlog, exponential"] = measure(_granlog_call(warm), L_REF, target_s=target,
-                                           repeats=reps)
-    rows["granlog, exponential, check_range"] = measure(
-        _granlog_call(warm.copy(), check_range=True), L_REF, target_s=target, repeats=reps)
+    cases["granlog, exponential"] = (_granlog_call(warm), L_REF, target)
+    cases["granlog, exponential, check_range"] = (
+        _granlog_call(warm.copy(), check_range=True), L_REF, target)
     fermi = _profiles(1, L_REF)
     _granlog_call(fermi, law=1)(2000)
-    rows["granlog, Fermi"] = measure(_granlog_call(fermi, law=1), L_REF, target_s=target,
-                                     repeats=reps)
-    one = warm[0].copy()
-    state = {"rho": one}
+    cases["granlog, Fermi"] = (_granlog_call(fermi, law=1), L_REF, target)
+    state = {"rho": warm[0].copy()}
 
     def numpy_one(nsteps):
         state["rho"] = R.numpy_run(state["rho"], nsteps, 1.0, 1.0)
-    rows["numpy, one seed"] = measure(numpy_one, L_REF, target_s=4 * target,
-                                      repeats=max(8, reps // 4))
+    cases["numpy, one seed"] = (numpy_one, L_REF, 3 * target)
     batch = _profiles(64, L_REF)
     R.numpy_batched_run(batch, 200, 1.0, 1.0)
-    rows["numpy, 64 seeds batched"] = measure(
-        lambda k: R.numpy_batched_run(batch, k, 1.0, 1.0), 64 * L_REF,
-        target_s=4 * target, repeats=max(8, reps // 4))
+    cases["numpy, 64 seeds batched"] = (
+        lambda k: R.numpy_batched_run(batch, k, 1.0, 1.0), 64 * L_REF, 3 * target)
     sc = warm[0].copy()
-    rows["numba scalar loop, libm exp"] = measure(
-        lambda k: R.scalar_libm_run(sc, k, 1.0, 1.0, 0), L_REF, target_s=target,
-        repeats=reps)
+    cases["numba scalar loop, libm exp"] = (
+        lambda k: R.scalar_libm_run(sc, k, 1.0, 1.0, 0), L_REF, target)
     for width in (512, 256):
         fn = _steps_with_width(width)
         buf = np.concatenate([[1.0], warm[0], [0.0]])
-        rows[f"granlog loop alone, {width}-bit vectors"] = measure(
-            lambda k, fn=fn, buf=buf: fn(buf, k, 1.0, -1.0, False), L_REF, target_s=target,
-            repeats=reps)
+        cases[f"granlog loop alone, {width}-bit vectors"] = (
+            lambda k, fn=fn, buf=buf: fn(buf, k, 1.0, -1.0, False), L_REF, target)
+    div_only, no_div = _limit_probes()
+    q = np.empty(L_REF + 1)
+    buf2 = buf.copy()
+    cases["probe: the division alone (q = r / s per site)"] = (
+        lambda k: div_only(buf, q, k), L_REF, target)
+    cases["probe: the step without its division (exp, guard, update)"] = (
+        lambda k: no_div(buf2, k, 1.0, -1.0), L_REF, target)
+    rows = measure(cases, repeats=20 if quick else 60)
     ref = rows["numpy, one seed"]["ns_min"]
     for r in rows.values():
         r["ratio_to_numpy"] = ref / r["ns_min"]
     return rows
+
+
+def _limit_probes():
+    """Two loops that bound the step: its division alone, and the step without it."""
+    import numba
+
+    from granlog.kernels.fastmath import exp_nonpositive, prefer_wide_vectors
+
+    @numba.njit(nogil=True, error_model="numpy")
+    def div_only(buf, q, nsteps):
+        prefer_wide_vectors()
+        P = buf.shape[0] - 1
+        for _ in range(nsteps):
+            for i in range(P):
+                q[i] = buf[i + 1] / (1.0 - buf[i])
+
+    @numba.njit(nogil=True, error_model="numpy")
+    def no_div(buf, nsteps, D, neg_inv_gamma):
+        prefer_wide_vectors()
+        P = buf.shape[0] - 1
+        for _ in range(nsteps):
+            fp = 0.0
+            for i in range(P):
+                c = buf[i]
+                r = buf[i + 1]
+                s = 1.0 - c
+                f = r * exp_nonpositive((r * s) * neg_inv_gamma)   # '*' where Eq. (10) has '/'
+                f = f if (r > 0.0) & (s > 0.0) else 0.0
+                buf[i] = c + D * (f - fp)
+                fp = f
+
+    b = np.array([1.0, 0.5, 0.0])
+    div_only(b, np.empty(3), 1)
+    no_div(b, 1, 1.0, -1.0)
+    return div_only, no_div
 
 
 def _steps_with_width(width):
@@ -221,33 +264,41 @@ def _denormal_states(quick):
     from granlog.kernels import map as K
 
     numba.set_num_threads(1)
-    reps = 10 if quick else 30
-    rows = {}
     tiny = np.finfo(float).tiny
+    states = {}
+
+    def flushing(call, flush):
+        def run(nsteps):
+            K.FLUSH_DENORMALS = flush
+            try:
+                call(nsteps)
+            finally:
+                K.FLUSH_DENORMALS = True
+        return run
+
+    cases = {}
     for flush in (True, False):
-        K.FLUSH_DENORMALS = flush
-        try:
-            rho = _profiles(1, L_REF)
-            _granlog_call(rho, D=0.5)(5000)
-            label = "granlog, flush denormals (default)" if flush else \
-                "granlog, IEEE denormals (FLUSH_DENORMALS = False)"
-            rows[label] = measure(_granlog_call(rho, D=0.5), L_REF, target_s=0.003,
-                                  repeats=reps)
-            rows[label]["denormal_sites"] = int(np.sum((rho > 0) & (rho < tiny)))
-        finally:
-            K.FLUSH_DENORMALS = True
-    st = {"rho": _profiles(1, L_REF)[0]}
-    st["rho"] = R.numpy_run(st["rho"], 5000, 0.5, 1.0)
+        rho = _profiles(1, L_REF)
+        call = flushing(_granlog_call(rho, D=0.5), flush)
+        call(5000)
+        label = ("granlog, flush denormals (default)" if flush else
+                 "granlog, IEEE denormals (FLUSH_DENORMALS = False)")
+        states[label] = rho
+        cases[label] = (call, L_REF, 0.003)
+    st = {"rho": R.numpy_run(_profiles(1, L_REF)[0], 5000, 0.5, 1.0)}
 
     def numpy_one(nsteps):
         st["rho"] = R.numpy_run(st["rho"], nsteps, 0.5, 1.0)
-    rows["numpy, one seed"] = measure(numpy_one, L_REF, target_s=0.01, repeats=max(4, reps // 3))
-    rows["numpy, one seed"]["denormal_sites"] = int(np.sum((st["rho"] > 0) & (st["rho"] < tiny)))
+    cases["numpy, one seed"] = (numpy_one, L_REF, 0.01)
     sc = _profiles(1, L_REF)[0]
     R.scalar_libm_run(sc, 5000, 0.5, 1.0, 0)
-    rows["numba scalar loop, libm exp"] = measure(
-        lambda k: R.scalar_libm_run(sc, k, 0.5, 1.0, 0), L_REF, target_s=0.005,
-        repeats=max(4, reps // 3))
+    cases["numba scalar loop, libm exp"] = (
+        lambda k: R.scalar_libm_run(sc, k, 0.5, 1.0, 0), L_REF, 0.005)
+    rows = measure(cases, repeats=6 if quick else 15)
+    states["numpy, one seed"] = st["rho"][None, :]
+    states["numba scalar loop, libm exp"] = sc[None, :]
+    for k, r in rows.items():
+        r["denormal_sites"] = int(np.sum((states[k] > 0) & (states[k] < tiny)))
     return rows
 
 
@@ -257,20 +308,22 @@ def _l_curve(quick):
     numba.set_num_threads(1)
     Ls = [64, 1024, 100_000] if quick else [64, 128, 256, 512, 1024, 2048, 4096, 16384,
                                               65536, 100_000]
-    reps = 15 if quick else 40
     out = []
     for L in Ls:
         rho = _profiles(1, L)
         _granlog_call(rho)(max(10, 2_000_000 // L))
-        g = measure(_granlog_call(rho), L, target_s=0.003, repeats=reps)
-        row = {"L": L, "granlog_ns": g["ns_min"], "granlog_ns_median": g["ns_median"]}
+        cases = {"granlog": (_granlog_call(rho), L, 0.003)}
         if L in (64, 1024, 16384, 100_000):
             st = {"rho": rho[0].copy()}
 
             def numpy_one(nsteps, st=st):
                 st["rho"] = R.numpy_run(st["rho"], nsteps, 1.0, 1.0)
-            row["numpy_ns"] = measure(numpy_one, L, target_s=0.01,
-                                      repeats=max(5, reps // 5))["ns_min"]
+            cases["numpy"] = (numpy_one, L, 0.01)
+        m = measure(cases, repeats=10 if quick else 25)
+        row = {"L": L, "granlog_ns": m["granlog"]["ns_min"],
+               "granlog_ns_median": m["granlog"]["ns_median"]}
+        if "numpy" in m:
+            row["numpy_ns"] = m["numpy"]["ns_min"]
             row["ratio_to_numpy"] = row["numpy_ns"] / row["granlog_ns"]
         out.append(row)
     return out
@@ -292,15 +345,14 @@ def _thread_table(variants, seeds, reps, target_s):
         row = {"seeds": n}
         cases = []
         for variant, suffix in variants:
+            nsteps = None
             for t in range(1, max_t + 1):
                 numba.set_num_threads(t)
                 rho = _profiles(n, L_REF)
                 call = _granlog_call(rho, variant=variant)
                 call(max(10, 200_000 // n))
-                t0 = time.perf_counter()
-                call(max(1, 100_000 // n))
-                per_step = (time.perf_counter() - t0) / max(1, 100_000 // n)
-                nsteps = max(1, int(target_s / per_step))
+                if nsteps is None:      # calibrated on one thread: pure compute
+                    nsteps = _calibrate(call, target_s)
                 cases.append((f"ns_{t}t{suffix}", t, call, nsteps, []))
         for _ in range(reps):
             for _key, t, call, nsteps, times in cases:
