@@ -26,13 +26,21 @@ whose sweeps do not converge, or whose densities leave [0, 1] by more than
 
 Default time-step control: the local error of implicit Euler is estimated from the
 distance between the converged state and the explicit predictor,
-LTE ~ dt / (2 dt + dt_prev) max_i |rho_i - rho_i^pred|, and the step is chosen so
-that LTE <= ``tol`` (rejected and shrunk otherwise). Steps grow at most by the factor
+LTE_i ~ dt / (2 dt + dt_prev) |rho_i - rho_i^pred|, weighted by the sensitivity of the
+compared density, |d rho_bar / d rho_i| = rho_bar z_i dz / H, and the step is chosen
+so that max_i of the weighted LTE <= ``tol`` (rejected and shrunk otherwise). Steps grow at most by the factor
 ``growth`` per step (geometrically) and never exceed ``h_max (t + tau)``, so long times
 are reached in a number of steps that grows like ln(t). Every requested output time
 is hit exactly. The accepted step ends are returned (``info["schedule"]``), and a
 ``schedule`` can be replayed with every step merged (coarser) or split (finer): that is
 how the first-order convergence in dt is measured.
+
+Several independent columns (other dz, gamma, D or mobility) can share one FiPy
+mesh and one step sequence (:func:`solve_fipy_columns`): they are laid end to end on a
+``Grid1D`` with non-uniform cell sizes, and the face between two columns carries
+velocity 0 (each column sees its own walls), so the linear systems are block
+diagonal. FiPy's cost per sweep hardly depends on the number of cells (measured:
+6.2 ms at 16 cells, 7.0 ms at 1024), so this is how the suite affords several grids.
 
 FiPy pitfalls handled here (DESIGN.md): the coefficient is a rank-1 FaceVariable; a
 pure convection equation uses first-order upwind (which is what Eq. (9) is). FiPy
@@ -49,15 +57,28 @@ suite asks for a relative residual of ``LU_TOLERANCE``.
 from __future__ import annotations
 
 import time as _time
+from dataclasses import dataclass
 
 import numpy as np
 
 from .curves import Curves
 
-__all__ = ["solve_fipy", "refine_schedule", "FipyFailure", "face_velocity", "DEFAULT_TOL"]
+__all__ = [
+    "Column",
+    "solve_fipy",
+    "solve_fipy_columns",
+    "refine_schedule",
+    "FipyFailure",
+    "face_velocity",
+    "DEFAULT_TOL",
+    "LU_TOLERANCE",
+    "SWEEP_TOL",
+]
 
-#: Default local-error target per step of the time-step control (max norm).
-DEFAULT_TOL = 1e-5
+#: Default local-error target per step (in units of rho_bar) of the time-step control.
+DEFAULT_TOL = 1e-7
+#: Residual (in units of rho, every cell) at which the Picard sweeps of a step stop.
+SWEEP_TOL = 1e-9
 #: Relative residual |L x - b| / |b| asked of FiPy's LU solver in every sweep.
 LU_TOLERANCE = 1e-13
 
@@ -120,38 +141,72 @@ def refine_schedule(schedule, times, factor):
     return new[new <= sched[-1]]
 
 
-def solve_fipy(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0,
-               tol=DEFAULT_TOL, growth=1.25, h_max=0.2, dt0=None, schedule=None,
-               sweep_tol=None, max_sweeps=30, bound_tol=1e-12, rebuild=False, name=None,
-               convention="lattice", keep_profiles=True, max_steps=2_000_000):
-    """Solve Eq. (6) (dz = 1: Eq. (9)) with FiPy: implicit Euler with Picard sweeps.
+@dataclass
+class Column:
+    """One independent column of a (multi-column) FiPy solve.
 
-    Parameters
+    Attributes
     ----------
-    rho0 : array_like, shape (N,)
-        Initial cell densities in [0, 1].
-    times : array_like
-        Strictly increasing output times (>= 0).
+    rho0 : ndarray, shape (N,)
+        Initial cell densities.
+    dz : float
+        Cell size (the lag xi equals dz).
     gamma, D : float
         Model parameters.
     law : {"exponential", "fermi"}
         Mobility law.
-    dz : float
-        Cell size; the lag xi equals dz.
+    name : str, optional
+        Label of the returned curves (default ``"fipy dz=<dz>"``).
+    """
+
+    rho0: np.ndarray
+    dz: float = 1.0
+    gamma: float = 1.0
+    D: float = 1.0
+    law: str = "exponential"
+    name: str | None = None
+
+
+def solve_fipy(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0, name=None,
+               **kwargs):
+    """Solve Eq. (6) (dz = 1: Eq. (9)) for one column; see :func:`solve_fipy_columns`.
+
+    Returns
+    -------
+    Curves
+    """
+    col = Column(np.asarray(rho0, dtype=np.float64), dz=dz, gamma=gamma, D=D, law=law,
+                 name=name)
+    return solve_fipy_columns([col], times, **kwargs)[0]
+
+
+def solve_fipy_columns(columns, times, *, tol=DEFAULT_TOL, growth=1.25, h_max=0.2,
+                       dt0=None, schedule=None, sweep_tol=None, max_sweeps=30,
+                       bound_tol=1e-12, rebuild=False, convention="lattice",
+                       keep_profiles=True, max_steps=2_000_000):
+    """Solve Eq. (6) with FiPy on one or more columns: implicit Euler, Picard sweeps.
+
+    Parameters
+    ----------
+    columns : list of Column
+        Independent problems solved side by side with one step sequence.
+    times : array_like
+        Strictly increasing output times (>= 0).
     tol : float
-        Target of the estimated local error per step (largest cell error).
+        Target of the estimated local error per step, measured as the change it
+        would make to rho_bar: max_i |d rho_bar / d rho_i| |LTE_i| over all columns.
     growth : float
         Largest ratio of two consecutive steps.
     h_max : float
-        Steps never exceed ``h_max (t + dz / D)``.
+        Steps never exceed ``h_max (t + tau)``, tau = min(dz / D) over the columns.
     dt0 : float, optional
-        First step, default 1e-3 dz / D.
+        First step, default 1e-3 tau.
     schedule : array_like, optional
         Replay these step end times instead of choosing steps (no error control;
         see :func:`refine_schedule`). Must contain every output time.
     sweep_tol : float, optional
         Sweeps stop when the residual of the implicit equations (in units of rho) is
-        below it; default 1e-3 tol.
+        below it in every cell; default :data:`SWEEP_TOL`.
     max_sweeps : int
         A step whose sweeps have not converged after this many is rejected.
     bound_tol : float
@@ -159,17 +214,17 @@ def solve_fipy(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0,
     rebuild : bool
         Build a new convection term every sweep instead of updating the coefficient
         of one term (see the module docstring).
-    name, convention, keep_profiles
+    convention, keep_profiles
         Passed on to :class:`~validation.curves.Curves`.
     max_steps : int
         Safety limit on accepted + rejected steps.
 
     Returns
     -------
-    Curves
-        ``info`` holds the accepted step ends (``schedule``), the numbers of steps,
-        sweeps and rejected steps, the largest final residual, the largest estimated
-        local error, min/max density seen, and the run time.
+    list of Curves
+        One per column; each ``info`` holds (shared) the accepted step ends
+        (``schedule``), the numbers of steps, sweeps and rejected steps, the largest
+        final residual and estimated local error, min/max density seen, run time.
 
     Raises
     ------
@@ -179,36 +234,59 @@ def solve_fipy(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0,
     """
     import fipy as fp  # noqa: PLC0415 (optional dependency)
 
-    rho0 = np.asarray(rho0, dtype=np.float64)
     times = np.asarray(times, dtype=np.float64)
     if np.any(np.diff(times) <= 0) or times[0] < 0:
         raise ValueError("times must be non-negative and strictly increasing")
-    tau = dz / D
+    cols = list(columns)
+    sizes = [c.rho0.size for c in cols]
+    edges = np.concatenate([[0], np.cumsum(sizes)])
+    n = int(edges[-1])
+    dx = np.concatenate([np.full(c.rho0.size, float(c.dz)) for c in cols])
+    rho0 = np.concatenate([np.asarray(c.rho0, dtype=np.float64) for c in cols])
+    tau = min(c.dz / c.D for c in cols)
     dt_next = 1e-3 * tau if dt0 is None else float(dt0)
-    sweep_tol = 1e-3 * tol if sweep_tol is None else float(sweep_tol)
+    sweep_tol = SWEEP_TOL if sweep_tol is None else float(sweep_tol)
     replay = None
     if schedule is not None:
         replay = np.asarray(schedule, dtype=np.float64)
         missing = np.setdiff1d(times[times > 0], replay)
         if missing.size:
             raise ValueError(f"schedule misses output times {missing[:5]}")
-    n = rho0.size
-    mesh = fp.Grid1D(nx=n, dx=dz)
+    mesh = fp.Grid1D(nx=n, dx=float(dx[0])) if np.all(dx == dx[0]) else fp.Grid1D(dx=dx)
     rho = fp.CellVariable(mesh=mesh, value=rho0.copy(), hasOld=True, name="rho")
     vel = fp.FaceVariable(mesh=mesh, rank=1, value=0.0)
     solver = fp.LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=10)
+
+    def velocities(state):
+        # faces of column k are edges[k] .. edges[k+1]; the shared faces keep v = 0
+        v = np.zeros(n + 1)
+        for c, a, b in zip(cols, edges[:-1], edges[1:], strict=True):
+            v[a:b + 1] += face_velocity(state[a:b], gamma=c.gamma, D=c.D, law=c.law)
+        return v
 
     def make_eq():
         return fp.TransientTerm(var=rho) + fp.UpwindConvectionTerm(coeff=vel, var=rho) == 0
 
     eq = make_eq()
     counters = {"sweeps": 0}
+    z_cell = np.concatenate([(np.arange(1, c.rho0.size + 1) - 0.5) * c.dz for c in cols])
+
+    def weights(state):
+        # d rho_bar / d rho_i = rho_bar z_i dz / H per column (rho_bar = B^2 / (2H)),
+        # so that ``tol`` is an error of the density the suite compares
+        w = np.empty(n)
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
+            seg, dzs = state[a:b], dx[a:b]
+            mass = float(seg @ dzs)
+            H = float(seg @ (z_cell[a:b] * dzs))
+            w[a:b] = (mass * mass / (2.0 * H * H)) * z_cell[a:b] * dzs if H > 0 else 1.0
+        return w
 
     def residual(new, old, dt):
-        v = face_velocity(new, gamma=gamma, D=D, law=law)
+        v = velocities(new)
         phi = np.zeros(n + 1)
         phi[1:-1] = v[1:-1] * new[1:]  # upwind: the cell above each interior face
-        return float(np.max(np.abs(new - old + (dt / dz) * np.diff(phi))))
+        return float(np.max(np.abs(new - old + (dt / dx) * np.diff(phi))))
 
     def implicit_step(start, guess, dt):
         """Sweeps of one implicit Euler step; returns (state, converged, residual)."""
@@ -221,7 +299,7 @@ def solve_fipy(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0,
         for _ in range(max_sweeps):
             if res <= sweep_tol:
                 break
-            vel.setValue(face_velocity(current, gamma=gamma, D=D, law=law)[None, :])
+            vel.setValue(velocities(current)[None, :])
             if rebuild:
                 eq = make_eq()
             eq.sweep(var=rho, dt=dt, solver=solver)
@@ -266,7 +344,7 @@ def solve_fipy(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0,
         new, ok, res = implicit_step(state, np.clip(pred, 0.0, 1.0), dt)
         lte = 0.0
         if ok and prev_state is not None:
-            lte = dt / (2.0 * dt + dt_prev) * float(np.max(np.abs(new - pred)))
+            lte = dt / (2.0 * dt + dt_prev) * float(np.max(weights(new) * np.abs(new - pred)))
         if replay is None and ok and lte > tol:
             ok = False
         if not ok:
@@ -299,8 +377,13 @@ def solve_fipy(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0,
     info = {"steps": steps, "sweeps": counters["sweeps"], "rejected": rejected, "tol": tol,
             "growth": growth, "h_max": h_max, "replayed": replay is not None,
             "sweep_tol": sweep_tol, "worst_residual": worst_res, "worst_lte": worst_lte,
-            "min_rho": lo, "max_rho": hi, "rebuild": rebuild,
-            "seconds": _time.perf_counter() - t_start, "schedule": np.array(ends)}
-    label = name or f"fipy dz={dz:g}"
-    return Curves.from_profiles(label, times, out, dz=dz, convention=convention,
-                                keep=keep_profiles, info=info)
+            "min_rho": lo, "max_rho": hi, "rebuild": rebuild, "columns": len(cols),
+            "cells": n, "seconds": _time.perf_counter() - t_start,
+            "schedule": np.array(ends)}
+    result = []
+    for c, a, b in zip(cols, edges[:-1], edges[1:], strict=True):
+        label = c.name or f"fipy dz={c.dz:g}"
+        result.append(Curves.from_profiles(label, times, out[:, a:b], dz=c.dz,
+                                           convention=convention, keep=keep_profiles,
+                                           info=dict(info)))
+    return result
