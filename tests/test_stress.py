@@ -243,3 +243,15 @@ def test_granlog_stress_quick(tmp_path, capsys):
         assert res["rounding"]["laws"][law]["granlog"]["mass_error"][-1] < 1e-13
     assert [r for r in res["extremes"] if r["status"] == "fail"] == []
     assert res["wall_s"] < 120
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law, gamma", [("exponential", 0.1), ("exponential", 10.0),
+                                         ("fermi", 1.0), ("fermi", 10.0)])
+def test_long_runs_at_the_bound_stay_valid(law, gamma):
+    """1e6 steps at D = granlog's bound from random packings: valid, mass drift < 1e-10."""
+    rows = np.stack([S.packing(p, s, 32, gamma, law)
+                     for p in ("uniform", "loose", "dense", "close") for s in range(2)])
+    res = S.classify(gamma, stability_bound(gamma, law), law, rows, 1_000_000)
+    assert res["valid"].all()
+    assert np.max(res["mass_error"]) < 1e-10
