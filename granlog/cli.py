@@ -55,10 +55,11 @@ def main(argv=None):
         parser.print_help()
         return 2
     from ._validate import SceneError
+    from .archive import ArchiveError
 
     try:
         return int(args._module.main(args) or 0)
-    except SceneError as exc:
+    except (SceneError, ArchiveError, FileNotFoundError) as exc:
         print(f"granlog {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -50,10 +50,11 @@ def mobility(alpha, gamma, law="exponential"):
     if law == "exponential":
         return np.exp(-alpha / gamma)
     if law == "fermi":
-        # 1/(1+e^x) written to avoid overflow for large x
+        # 1/(1+e^x) from e = exp(-|x|) <= 1, which never overflows
         x = (alpha - 1.0) / gamma
-        with np.errstate(over="ignore"):
-            return np.where(x > 0, np.exp(-x) / (1.0 + np.exp(-x)), 1.0 / (1.0 + np.exp(x)))
+        with np.errstate(under="ignore"):
+            e = np.exp(-np.abs(x))
+        return np.where(x > 0, e / (1.0 + e), 1.0 / (1.0 + e))
     raise ValueError(f"mobility = {law!r} is not one of {', '.join(map(repr, MOBILITIES))}")
 
 
@@ -101,15 +102,24 @@ def _sup_k_m(gamma, law):
     return -res.fun
 
 
+def _sup_m(gamma, law):
+    # sup_k m(k): both laws decrease in alpha, so the maximum is m(0)
+    return 1.0 if law == "exponential" else 1.0 / (1.0 + math.exp(-1.0 / gamma))
+
+
 def stability_bound(gamma, law="exponential"):
     """Largest D for which the map Eq. (10) provably keeps 0 <= rho <= 1.
 
-    The outflow of a site is at most D rho(z) (since m <= 1), and the inflow from above
-    is at most D (1 - rho(z)) M(gamma) with M = sup_k k m(k). Hence the map keeps
-    0 <= rho <= 1 whenever ``D <= min(1, 1 / M(gamma))``; for the exponential law
-    M = gamma / e and the bound is ``min(1, e / gamma)`` (DESIGN.md). This is a
-    sufficient bound; see ``docs/stability.md`` for the measured region.
+    The outflow of a site is at most D rho(z) m(0) (m decreases in alpha), and the
+    inflow from above is at most D (1 - rho(z)) M(gamma) with M = sup_k k m(k). Both are
+    non-negative, so the map keeps 0 <= rho <= 1 whenever
+    ``D <= min(1 / m(0), 1 / M(gamma))``. For the exponential law m(0) = 1 and
+    M = gamma / e: the bound is ``min(1, e / gamma)`` (DESIGN.md). For the Fermi law
+    m(0) = 1 / (1 + e^{-1/gamma}), so the bound can exceed 1 (1.368 at gamma = 1).
+    The bound is sharp for the exponential law and matches the measured edge of the
+    Fermi law to ~1e-3 (``docs/stability.md``).
     """
-    if gamma <= 0:
+    if not gamma > 0:
         raise ValueError(f"gamma = {gamma!r} is out of range: allowed > 0")
-    return min(1.0, 1.0 / _sup_k_m(float(gamma), law))
+    gamma = float(gamma)
+    return min(1.0 / _sup_m(gamma, law), 1.0 / _sup_k_m(gamma, law))

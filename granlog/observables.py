@@ -29,7 +29,9 @@ def mean_density(B, H):
     A step profile of height B has H = B^2/2 in the continuum (B(B+1)/2 on the lattice),
     so rho_bar -> B / (B + 1) for a lattice step; granlog keeps the paper's form.
     """
-    return np.asarray(B, dtype=np.float64) ** 2 / (2.0 * np.asarray(H, dtype=np.float64))
+    B = np.asarray(B, dtype=np.float64)
+    # B * (B / 2H) rather than B**2 / 2H: no underflow of B**2 for a tiny mass
+    return B * (B / (2.0 * np.asarray(H, dtype=np.float64)))
 
 
 def interface(rho, threshold=1e-6):

@@ -78,6 +78,7 @@ def run(scene, client=None, progress=None):
     ``time`` coordinate holds absolute model times greater than ``t_last`` (origin
     "start"), so that the run continues the archive exactly.
     """
+    scene.validate()  # fields may have been changed after the scene was made
     if scene.sweep or client is not None:
         from .sweep import run_sweep
 

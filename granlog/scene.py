@@ -101,7 +101,7 @@ class Scene:
     profiles : bool
         Store rho(seed, time, z) at every output time (off by default).
     check : bool
-        Enforce the stability bound D <= min(1, 1/M(gamma)) of the map (default).
+        Enforce the stability bound D <= min(1/m(0), 1/M(gamma)) of the map (default).
         With ``check=False`` a run that leaves [0, 1] stops with seed, step and site.
     meanfield_prefactor : float
         Prefactor k of the mean-field equation B da/dt = k D a^2 m(...) (Eq. (23) has 1).
@@ -205,7 +205,7 @@ class Scene:
                 raise SceneError(
                     f"D = {self.D!r} is above the stability bound of the map for "
                     f"gamma = {self.gamma!r} ({self.mobility} mobility): allowed 0 < D <= "
-                    f"{bound:.6g} (= min(1, 1/M(gamma)), docs/model.md); pass check = false "
+                    f"{bound:.6g} (= min(1/m(0), 1/M(gamma)), docs/model.md); pass check = false "
                     "to run past it"
                 )
         if self.solver == "map":

@@ -11,8 +11,8 @@ its figures.
    [0, 1] by more than ``RANGE_TOL`` of :mod:`granlog.kernels.map`) and records whether
    rho stays in [0, 1], stays finite and conserves the mass. A bisection per (gamma,
    packing) gives the measured critical D, compared with the bound granlog enforces,
-   ``D <= min(1, 1/M(gamma))`` (:func:`granlog.stability_bound`), and with the sharp
-   one-step bound :func:`sharp_bound`.
+   ``D <= min(1/m(0), 1/M(gamma))`` (:func:`granlog.stability_bound`), and with the sharp
+   one-step bound :func:`sharp_bound` computed independently here (they agree).
 2. **Extremes.** Corners of the scene space run through :func:`granlog.run`: L = 2, 3,
    1e5; uniform starts; close packing; an almost empty column; tiny and large gamma; the
    step profile of Eq. (11); ``solver = "ode"`` to t = 1e12 when that solver exists.
@@ -97,9 +97,9 @@ def sharp_bound(gamma, law="exponential"):
     F(z+1) <= (1 - rho(z)) M, M = sup_k k m(k). So ``D m(0) <= 1`` keeps rho' >= 0 and
     ``D M <= 1`` keeps rho' <= 1; both are attained (a small density over an empty site;
     a nearly full site over a full one with alpha* above it: the "worst" packing), so no
-    larger D is safe for every state. For the exponential law m(0) = 1 and this equals
-    :func:`granlog.stability_bound`; for the Fermi law m(0) = 1 / (1 + exp(-1/gamma)) < 1
-    and it is larger than granlog's ``min(1, 1/M)``.
+    larger D is safe for every state. It is computed here from :func:`worst_alpha`,
+    independently of :func:`granlog.stability_bound`, which enforces the same bound (for
+    the exponential law m(0) = 1; for the Fermi law m(0) = 1 / (1 + exp(-1/gamma)) < 1).
     """
     m0 = float(mobility(0.0, gamma, law))
     M = worst_alpha(gamma, law) * float(mobility(worst_alpha(gamma, law), gamma, law))
@@ -822,10 +822,10 @@ def plot_stability(scan, path):
         mesh = ax.pcolormesh(_edges(g, log=True), _edges(D), frac.T, cmap="RdYlGn", vmin=0,
                              vmax=1, shading="flat")
         ax.plot(gg, [stability_bound(x, law) for x in gg], "k-", lw=2,
-                label="granlog bound min(1, 1/M)")
+                label="granlog bound min(1/m(0), 1/M)")
         if law != "exponential":
             ax.plot(gg, [sharp_bound(x, law) for x in gg], "b--", lw=1.5,
-                    label="sharp bound min(1/m(0), 1/M)")
+                    label="sharp bound (independent)")
         markers = {"uniform": "o", "loose": "s", "dense": "^", "close": "v", "worst": "x"}
         for p in scan["packings"]:
             xs = [float(k) for k in res["critical_D"]]

@@ -31,6 +31,9 @@ def test_guards_give_zero_not_nan():
 
 def test_fermi_formula():
     a = np.array([0.0, 0.5, 1.0, 3.0, 300.0])
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        tiny = mobility(np.array([0.0, 5.0]), 1e-4, "fermi")  # |x| >> 709: no overflow
+    np.testing.assert_array_equal(tiny, [1.0, 0.0])
     np.testing.assert_allclose(mobility(a, 0.5, "fermi"), 1 / (1 + np.exp((a - 1) / 0.5)),
                                rtol=1e-15)
 
@@ -44,4 +47,5 @@ def test_exponential_bound_is_min_1_e_over_gamma(gamma):
 def test_fermi_bound_is_sup_of_k_m(gamma):
     k = np.linspace(0, 100 * gamma + 10, 400001)
     M = np.max(k * mobility(k, gamma, "fermi"))
-    assert stability_bound(gamma, "fermi") == pytest.approx(min(1.0, 1.0 / M), rel=1e-6)
+    m0 = 1.0 / (1.0 + np.exp(-1.0 / gamma))
+    assert stability_bound(gamma, "fermi") == pytest.approx(min(1.0 / m0, 1.0 / M), rel=1e-6)

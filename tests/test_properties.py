@@ -187,8 +187,6 @@ def monkeypatch_session():
     mp.undo()
 
 
-@pytest.mark.xfail(strict=False, reason="run() does not validate a scene again after it "
-                   "was changed in place; handed to the lead (run.py)")
 def test_scene_changed_in_place_is_refused_before_work():
     s = Scene(L=16, t_max=100)
     s.D = 5.0

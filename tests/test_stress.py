@@ -28,12 +28,14 @@ def test_sharp_bound(gamma):
     assert M == pytest.approx(np.max(grid * mobility(grid, gamma, "fermi")), rel=1e-6)
     sharp = S.sharp_bound(gamma, "fermi")
     assert sharp == pytest.approx(min(1 + math.exp(-1 / gamma), 1 / M), rel=1e-12)
-    assert sharp >= stability_bound(gamma, "fermi") * (1 - 1e-12)
+    # granlog enforces the sharp bound (computed there without worst_alpha)
+    assert stability_bound(gamma, "fermi") == pytest.approx(sharp, rel=1e-9)
 
 
-def test_fermi_sharp_bound_exceeds_granlog_bound_at_moderate_gamma():
+def test_fermi_bound_exceeds_one_at_moderate_gamma():
     assert S.sharp_bound(1.0, "fermi") == pytest.approx(1 + math.exp(-1.0), rel=1e-12)
-    assert S.sharp_bound(1.0, "fermi") > 1.36 > stability_bound(1.0, "fermi") == 1.0
+    assert stability_bound(1.0, "fermi") == pytest.approx(1 + math.exp(-1.0), rel=1e-12)
+    assert stability_bound(1.0, "fermi") > 1.36
 
 
 @pytest.mark.parametrize("law, gamma", [("exponential", 3.0), ("exponential", 10.0),
@@ -192,8 +194,6 @@ def test_gamma_extremes_exponential(gamma):
     assert ok, inv
 
 
-@pytest.mark.xfail(strict=False, reason="mobility() Fermi branch warns (inf/inf in the unused "
-                   "np.where branch) when |alpha - 1| / gamma > 709; handed to the lead")
 def test_gamma_tiny_fermi_without_warnings():
     with warnings.catch_warnings():
         warnings.simplefilter("error")

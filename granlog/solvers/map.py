@@ -24,7 +24,7 @@ def _raise_unstable(scene, seeds, status, bad_step, bad_site, base_step, rho):
     raise UnstableRunError(
         f"the map went unstable for seed {seeds[j]} at step {step}, site z = {site} "
         f"(rho = {value!r}, outside [0, 1] or not finite) with gamma = {scene.gamma}, "
-        f"D = {scene.D}: the stability bound is D <= min(1, 1/M(gamma)) (docs/model.md)",
+        f"D = {scene.D}: the stability bound is D <= min(1/m(0), 1/M(gamma)) (docs/model.md)",
         seed=seeds[j], step=step, site=site,
     )
 
