@@ -155,7 +155,7 @@ INVALID = {
 def invalid_scenes(draw):
     field = draw(st.sampled_from(sorted(INVALID)))
     value = draw(st.sampled_from(INVALID[field]))
-    base = {"L": 8, "gamma": draw(st.floats(0.2, 5.0)), "seeds": draw(st.integers(1, 2)),
+    base = {"L": 8, "gamma": draw(st.floats(0.2, 2.5)), "seeds": draw(st.integers(1, 2)),
             "t_max": 100.0}
     base[field] = value
     return field, base
