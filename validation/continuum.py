@@ -47,7 +47,7 @@ def refine_initial(rho0, dz):
 
 
 def grid_study(rho0, times, dzs, *, gamma=1.0, D=1.0, law="exponential", rtol=1e-10,
-               atol=1e-14):
+               atol=1e-14, method="BDF"):
     """Tight solves (:func:`validation.reference.solve_reference`) on several grids.
 
     Parameters
@@ -58,6 +58,9 @@ def grid_study(rho0, times, dzs, *, gamma=1.0, D=1.0, law="exponential", rtol=1e
         Output times (physical model time, the same on every grid).
     dzs : sequence of float
         Cell sizes, e.g. (1, 1/2, 1/4, 1/8).
+    rtol, atol, method
+        Handed to :func:`~validation.reference.solve_reference` (BDF: on the finer
+        grids it is several times cheaper than Radau at the same tolerance).
 
     Returns
     -------
@@ -67,7 +70,8 @@ def grid_study(rho0, times, dzs, *, gamma=1.0, D=1.0, law="exponential", rtol=1e
     out = []
     for dz in dzs:
         c = solve_reference(refine_initial(rho0, dz), times, gamma=gamma, D=D, law=law,
-                            dz=dz, rtol=rtol, atol=atol, name=f"reference dz={dz:g}",
+                            dz=dz, rtol=rtol, atol=atol, method=method,
+                            name=f"reference dz={dz:g}",
                             convention="centre")
         c.info["interface_vof"] = interface_vof(c.rho, dz)
         out.append(c)

@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 from .curves import Curves
 from .model import jacobian, rhs
 
-__all__ = ["solve_reference", "ReferenceFailure"]
+__all__ = ["solve_reference", "solve_map_twin", "ReferenceFailure"]
 
 
 class ReferenceFailure(RuntimeError):
@@ -92,3 +92,30 @@ def solve_reference(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0,
             "min_rho": float(out.min()), "max_rho": float(out.max())}
     return Curves.from_profiles(name, times, out, dz=dz, convention=convention,
                                 keep=keep_profiles, info=info)
+
+
+def solve_map_twin(rho0, times, *, gamma=1.0, D=1.0, law="exponential", name="map twin"):
+    """The map Eq. (10), rho(t+1) = rho(t) + D (F(z+1, t) - F(z, t)), in plain numpy.
+
+    The suite's own twin of granlog's compiled map (forward Euler of Eq. (9) with
+    dt = 1), for integer ``times``; it costs about 10 microseconds per step.
+
+    Returns
+    -------
+    Curves
+        Lattice convention, with profiles.
+    """
+    rho = np.array(rho0, dtype=np.float64)
+    times = np.asarray(times, dtype=np.float64)
+    if np.any(times != np.round(times)):
+        raise ValueError("the map counts whole steps: times must be integers")
+    out = np.empty((times.size, rho.size))
+    step = 0
+    t0 = _time.perf_counter()
+    for k, t in enumerate(times.astype(np.int64)):
+        while step < t:
+            rho += rhs(rho, gamma=gamma, D=D, law=law)
+            step += 1
+        out[k] = rho
+    info = {"seconds": _time.perf_counter() - t0, "steps": step}
+    return Curves.from_profiles(name, times, out, info=info)

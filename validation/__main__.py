@@ -1,0 +1,7 @@
+"""``python -m validation [--quick] [-o DIR]``: run the validation suite."""
+
+import sys
+
+from .runner import main
+
+sys.exit(main(sys.argv[1:]))
