@@ -477,3 +477,24 @@ def test_advance_restores_the_floating_point_mode():
     assert _mxcsr() & control == before & control
     # denormal arithmetic still works in the caller
     assert np.float64(1e-300) * np.float64(1e-10) > 0.0
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork()")
+def test_advance_works_in_a_forked_child():
+    import multiprocessing as mp
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 threads")
+    rho0 = uniform([0, 1, 2, 3], 64)
+    here = rho0.copy()
+    K.advance(here, 500, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(4))   # pool exists now
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        there = pool.apply_async(_advance_copy, (rho0, 500)).get(timeout=120)
+    np.testing.assert_array_equal(there, here)
+
+
+def _advance_copy(rho0, nsteps):
+    rho = rho0.copy()
+    K.advance(rho, nsteps, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(rho.shape[0]))
+    return rho

@@ -47,6 +47,7 @@ y > 0 and ``rho(z) / (1 + e)`` otherwise) and ``rho + D * (F(z+1) - F(z))``.
 
 from __future__ import annotations
 
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
@@ -316,6 +317,17 @@ def _pool():
             _POOL = ThreadPoolExecutor(max_workers=max(1, nb.config.NUMBA_NUM_THREADS - 1),
                                        thread_name_prefix="granlog-map")
         return _POOL
+
+
+def _forget_pool():
+    # threads do not survive fork(): a child process starts its own pool
+    global _POOL, _POOL_LOCK
+    _POOL = None
+    _POOL_LOCK = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
 
 
 def _in_blocks(kernel, rho, args):
