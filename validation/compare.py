@@ -279,7 +279,6 @@ def run_comparison(cfg, fipy_section=None):
 
     # differences against Eq. (9)
     diff_rows = []
-    early = times <= min(1e3, cfg.t_max)
     late_start = max(t0, min(1e5, cfg.t_max / 10))
     for name, c in rows_curves[1:]:
         if c is None:
@@ -392,7 +391,7 @@ def run_comparison(cfg, fipy_section=None):
             d = np.abs(c.density[ia] - ref.density[ib])
             tw = first_time_within(ref.time[ib], d, 1e-3)
             eq30_rows.append([label, "lattice Eq. (9)", _fmt(d[-1], ".3g"),
-                              "never (up to t = %g)" % ref.time[ib][-1] if tw is None
+                              f"never (up to t = {ref.time[ib][-1]:g})" if tw is None
                               else f"{tw:g}"])
         # against the mean field they approximate, up to mf_t_max
         tl = np.geomspace(1.0, cfg.mf_t_max, 15 * int(np.log10(cfg.mf_t_max)) + 1)
@@ -402,9 +401,9 @@ def run_comparison(cfg, fipy_section=None):
         for label, a in (("Eq. (30)", a_30), ("Eq. (28)", a_28)):
             d = np.abs(a - a_mf)
             tw = first_time_within(tl, d, 1e-3)
-            eq30_rows.append([label, "mean field k=1 (t - t0 to %g)" % cfg.mf_t_max,
+            eq30_rows.append([label, f"mean field k=1 (t - t0 to {cfg.mf_t_max:g})",
                               _fmt(d[-1], ".3g"),
-                              "never (up to t - t0 = %g)" % tl[-1] if tw is None
+                              f"never (up to t - t0 = {tl[-1]:g})" if tw is None
                               else f"t - t0 = {tw:.3g}"])
         sec.extra["asym_long"] = {"t": tl, "meanfield": a_mf, "eq30": a_30, "eq28": a_28}
         sec.tables.append(Table(

@@ -28,12 +28,15 @@ Default time-step control: the local error of implicit Euler is estimated from t
 distance between the converged state and the explicit predictor,
 LTE_i ~ dt / (2 dt + dt_prev) |rho_i - rho_i^pred|, weighted by the sensitivity of the
 compared density, |d rho_bar / d rho_i| = rho_bar z_i dz / H, and the step is chosen
-so that max_i of the weighted LTE <= ``tol`` (rejected and shrunk otherwise). Steps grow at most by the factor
-``growth`` per step (geometrically) and never exceed ``h_max (t + tau)``, so long times
-are reached in a number of steps that grows like ln(t). Every requested output time
-is hit exactly. The accepted step ends are returned (``info["schedule"]``), and a
-``schedule`` can be replayed with every step merged (coarser) or split (finer): that is
-how the first-order convergence in dt is measured.
+so that max_i of the weighted LTE <= ``tol`` (rejected and shrunk otherwise). Steps
+grow at most by the factor ``growth`` per step (geometrically) and never exceed
+``h_max (t + tau)``, so the late, slow relaxation costs a few hundred steps per decade.
+The early transient is what costs: implicit Euler is first order, each emptying of the
+top site (an exponential decay at rate ~ D) must be followed closely, and meeting
+1e-4 in rho_bar takes ~2000-4000 steps up to t ~ 20 (measured at L = 16..128). Every
+requested output time is hit exactly. The accepted step ends are returned
+(``info["schedule"]``), and a ``schedule`` can be replayed with every step merged
+(coarser) or split (finer): that is how the first-order convergence in dt is measured.
 
 Several independent columns (other dz, gamma, D or mobility) can share one FiPy
 mesh and one step sequence (:func:`solve_fipy_columns`): they are laid end to end on a

@@ -158,7 +158,6 @@ def jacobian(rho, *, gamma, D, law="exponential", dz=1.0):
     c = D / dz
     n = rho.size
     # F_{i+1} partials for rows 1..N (F_{N+1} = 0 has none)
-    up_next = np.append(up[1:], 0.0)
     down_next = np.append(down[1:], 0.0)
     main = c * (down_next - up)
     upper = c * up[1:]  # row i, column i+1

@@ -154,7 +154,7 @@ def run_continuum_study(cfg):
                    "(D dz / 2) m (1 + alpha (alpha - 1) / gamma), stays positive for "
                    "gamma >= 1/4.")
     else:
-        verdict = (f"**Continuum limit.** The grid sequence does not converge cleanly: the "
+        verdict = ("**Continuum limit.** The grid sequence does not converge cleanly: the "
                    "differences between successive grids "
                    + ("change sign" if not conv else "do not shrink")
                    + f" at late times ({', '.join(f'{x:.2e}' for x in d_last)} at "
