@@ -3,7 +3,8 @@
 A solver is a function ``solve(scene, rho0, times, *, progress=None) -> SolverResult``
 where ``rho0`` has shape (n_seeds, L) and ``times`` are the output times relative to
 the origin; ``progress(dt)``, when given, is called with the model time advanced since
-its last call (the bar of :func:`granlog.run` counts model time). Modules are imported only when their solver is used.
+its last call (the bar of :func:`granlog.run` counts model time). Modules are imported
+only when their solver is used.
 """
 
 from __future__ import annotations

@@ -38,8 +38,8 @@ import math
 import numpy as np
 
 from .._validate import SceneError
-from .base import SolverFailure, SolverResult
-from .meanfield import _check_args, block_observables, initial_bulk_density, meanfield_time
+from .base import SolverResult
+from .meanfield import _check_args, block_observables, gap_origin_shift, initial_bulk_density
 
 __all__ = ["solve_asymptotic", "asymptotic_density", "asymptotic_constants",
            "knight_parameters"]
@@ -181,22 +181,9 @@ def solve_asymptotic(scene, rho0, times, *, progress=None, seeds=None, t_start=N
     for j in range(n):
         start = a0[j]
         if t_origin is not None:
-            thr = scene.gap_threshold
-            if a0[j] >= thr:
-                raise SolverFailure(
-                    f"asymptotic, seed {seeds[j]}: the bulk density a(0) = {a0[j]:.6g} is "
-                    f"already >= gap_threshold = {thr}: the gap never rises through it",
-                    seed=seeds[j], time=float(base[j]),
-                )
-            shift = float(meanfield_time(thr, a0[j], B[j], scene.D, scene.gamma, law, k))
-            if shift > scene.origin_max:
-                raise SolverFailure(
-                    f"asymptotic, seed {seeds[j]}: a(t) reaches gap_threshold = {thr} at "
-                    f"t = {shift:.6g}, beyond origin_max = {scene.origin_max:g}",
-                    seed=seeds[j], time=float(base[j]),
-                )
+            shift = gap_origin_shift(scene, "asymptotic", seeds[j], a0[j], B[j], base[j], k)
             t_origin[j] = base[j] + shift
-            start = thr
+            start = scene.gap_threshold
         try:
             p = knight_parameters(start, B[j], scene.D, scene.gamma, law, k)
         except SceneError as exc:

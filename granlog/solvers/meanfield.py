@@ -195,6 +195,31 @@ def block_observables(a, B):
     return np.where(ok, a, np.nan), H, b, np.where(ok, a, np.nan)
 
 
+def gap_origin_shift(scene, name, seed, a0, B, base, k):
+    """Time for the mean-field gap a(t) to rise from ``a0`` to ``scene.gap_threshold``.
+
+    Raises SolverFailure when a0 is already at or above the threshold (a(t) only
+    increases, so it never rises through it) or when the time exceeds ``origin_max``.
+    """
+    thr = scene.gap_threshold
+    if a0 >= thr:
+        raise SolverFailure(
+            f"{name}, seed {seed}: the bulk density a(0) = {a0:.6g} is already >= "
+            f"gap_threshold = {thr}; the mean-field gap a(t) only increases, so it never "
+            "rises through the threshold",
+            seed=seed, time=float(base),
+        )
+    law = scene.mobility
+    shift = float(meanfield_time(thr, a0, B, scene.D, scene.gamma, law, k))
+    if shift > scene.origin_max:
+        raise SolverFailure(
+            f"{name}, seed {seed}: a(t) reaches gap_threshold = {thr} at t = {shift:.6g}, "
+            f"beyond origin_max = {scene.origin_max:g}",
+            seed=seed, time=float(base),
+        )
+    return shift
+
+
 def _check_args(scene, rho0, times, name):
     rho0 = np.asarray(rho0, dtype=np.float64)
     if rho0.ndim != 2 or rho0.shape[1] != scene.L:
@@ -254,21 +279,7 @@ def solve_meanfield(scene, rho0, times, *, progress=None, seeds=None, t_start=No
     for j in range(n):
         shift = 0.0
         if t_origin is not None:
-            thr = scene.gap_threshold
-            if a0[j] >= thr:
-                raise SolverFailure(
-                    f"meanfield, seed {seeds[j]}: the bulk density a(0) = {a0[j]:.6g} is "
-                    f"already >= gap_threshold = {thr}; the mean-field gap a(t) only "
-                    "increases, so it never rises through the threshold",
-                    seed=seeds[j], time=float(base[j]),
-                )
-            shift = float(meanfield_time(thr, a0[j], B[j], scene.D, scene.gamma, law, k))
-            if shift > scene.origin_max:
-                raise SolverFailure(
-                    f"meanfield, seed {seeds[j]}: a(t) reaches gap_threshold = {thr} at "
-                    f"t = {shift:.6g}, beyond origin_max = {scene.origin_max:g}",
-                    seed=seeds[j], time=float(base[j]),
-                )
+            shift = gap_origin_shift(scene, "meanfield", seeds[j], a0[j], B[j], base[j], k)
             t_origin[j] = base[j] + shift
         a[j] = meanfield_density(shift + times, a0[j], B[j], scene.D, scene.gamma, law, k)
     density, H, b, g = block_observables(a, B[:, None])
