@@ -36,6 +36,7 @@ from .meanfield import (
 )
 from .reference import solve_map_twin, solve_reference
 from .results import Check, Section, Table
+from .study_fipy import fipy_name
 
 __all__ = ["run_comparison", "gap_origin", "first_time_within", "effective_prefactor",
            "TOL_ODE", "TOL_MAP_TWIN", "TOL_MEANFIELD_TWIN", "TOL_MAP_MASS"]
@@ -183,7 +184,7 @@ def run_comparison(cfg, fipy_section=None):
 
     fipy = None
     if fipy_section is not None:
-        fipy = fipy_section.curves.get(f"fipy dz=1 ({law})")
+        fipy = fipy_section.curves.get(fipy_name(L, law))
 
     # mean field and asymptotics from t0
     k0 = int(np.nonzero(times == t0)[0][0])
@@ -479,8 +480,7 @@ def run_comparison(cfg, fipy_section=None):
         title="Knight law Eq. (1) fitted to each curve (time counted from t0)",
         headers=["curve"] + list(PARAMS) + ["rms", "window t - t0", "converged"],
         rows=fit_rows,
-        note=f"Window t - t0 in [1, {fit_t_max:g}] (the FiPy curve ends at "
-             f"{cfg.fipy_t_max:g}); scipy least_squares, standard errors from the "
+        note=f"Window t - t0 in [1, {fit_t_max:g}]; scipy least_squares, standard errors from the "
              "Jacobian. G and tau drift with the window (DESIGN.md)."))
 
     sec.extra.update(t0=t0, B=B, a0=a0, a0_g=a0_g, times=times, status=status,

@@ -28,12 +28,12 @@ class Config:
         Last time of the suite's own forward-Euler twin of the map (plain numpy).
     per_decade : int
         Output times per decade (rounded to integers, as the map needs).
-    fipy_t_max : float
-        Last time of the FiPy (dz = 1) solve on the lattice scene.
+    fipy_scenes : tuple of (L, laws, t_max)
+        FiPy (dz = 1) solves against Eq. (9): lattice size, mobility laws (columns of
+        one solve) and last time. The first scene also gets the dt-convergence study;
+        a scene with the lattice scene's L and law joins the comparison tables.
     fipy_order_t_max : float
         Window of the dt-convergence study (replays with 2 dt and 4 dt).
-    fipy_laws : tuple of str
-        Mobility laws solved by FiPy at dz = 1 (columns of one solve).
     cont_L, cont_t_max, cont_dzs
         Continuum study: column height, last time, cell sizes (coarsest first, each
         half the previous).
@@ -50,9 +50,8 @@ class Config:
     map_t_max: float
     own_map_t_max: float
     per_decade: int
-    fipy_t_max: float
+    fipy_scenes: tuple
     fipy_order_t_max: float
-    fipy_laws: tuple
     cont_L: int
     cont_t_max: float
     cont_dzs: tuple
@@ -71,13 +70,14 @@ class Config:
 
 
 QUICK = Config(name="quick", L=32, t_max=1e5, map_t_max=1e5, own_map_t_max=1e5,
-               per_decade=8, fipy_t_max=20.0, fipy_order_t_max=10.0,
-               fipy_laws=("exponential",), cont_L=32, cont_t_max=1e4,
+               per_decade=8, fipy_scenes=((32, ("exponential",), 20.0),),
+               fipy_order_t_max=10.0, cont_L=32, cont_t_max=1e4,
                cont_dzs=(1.0, 0.5, 0.25, 0.125), cont_fipy_dzs=(), cont_fipy_t_max=0.0)
 
 FULL = Config(name="full", L=1024, t_max=1e10, map_t_max=1e7, own_map_t_max=1e5,
-              per_decade=10, fipy_t_max=1e4, fipy_order_t_max=100.0,
-              fipy_laws=("exponential", "fermi"), cont_L=64, cont_t_max=1e6,
+              per_decade=10,
+              fipy_scenes=((64, ("exponential", "fermi"), 1e5), (1024, ("exponential",), 100.0)),
+              fipy_order_t_max=100.0, cont_L=64, cont_t_max=1e6,
               cont_dzs=(1.0, 0.5, 0.25, 0.125, 0.0625), cont_fipy_dzs=(0.5, 0.25),
               cont_fipy_t_max=100.0)
 

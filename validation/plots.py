@@ -52,19 +52,24 @@ def fig_fipy(sec, outdir):
     for j, law in enumerate(sec.extra["laws"]):
         ref = sec.extra["refs"][law].density[: times_o.size]
         for f, ls in ((1, "-"), (2, "--"), (4, ":")):
+            if f not in sec.extra["runs"]:
+                continue
             d = np.abs(sec.extra["runs"][f][j] - ref)
             axes[0].loglog(times_o[1:], np.maximum(d[1:], 1e-16), ls=ls,
                            label=f"{law}, {f} dt" if f > 1 else f"{law}, default dt")
     axes[0].set(xlabel="t", ylabel="|rho_bar FiPy - rho_bar Eq. (9)|",
-                title="FiPy dz = 1: error and its order in dt")
+                title=f"order in dt (L = {sec.extra['order_L']})")
     axes[0].legend(fontsize=7)
-    times = sec.extra["times"]
-    for law in sec.extra["laws"]:
-        ref = sec.curves[f"reference ({law})"]
-        fp = sec.curves[f"fipy dz=1 ({law})"]
-        axes[1].semilogx(times[1:], ref.density[1:], "k-", lw=2)
-        axes[1].semilogx(times[1:], fp.density[1:], "--", label=f"FiPy, {law}")
-    axes[1].set(xlabel="t", ylabel="rho_bar", title="density (black: Eq. (9))")
+    for name, c in sec.curves.items():
+        if not name.startswith("fipy dz=1") or name.endswith("dt"):
+            continue
+        ref = sec.curves[name.replace("fipy dz=1", "reference")]
+        m = c.time > 0
+        d = np.abs(c.density - ref.density)[m]
+        axes[1].loglog(c.time[m], np.maximum(d, 1e-16), label=name)
+    axes[1].axhline(1e-4, color="grey", lw=0.5)
+    axes[1].set(xlabel="t", ylabel="|rho_bar FiPy - rho_bar Eq. (9)|",
+                title="default step control, every scene (grey: 1e-4)")
     axes[1].legend(fontsize=7)
     return _save(fig, outdir, "fipy_dz1.png")
 
@@ -191,7 +196,7 @@ def fig_continuum(sec, outdir):
 def draw_all(sections, outdir):
     """Draw every figure; attach (filename, caption) to the sections."""
     by_key = {s.key: s for s in sections}
-    if "fipy" in by_key:
+    if "fipy" in by_key and "runs" in by_key["fipy"].extra:
         s = by_key["fipy"]
         s.figures.append((fig_fipy(s, outdir), "FiPy dz = 1: error against Eq. (9) with the "
                           "default steps and the steps merged by 2 and 4; densities."))

@@ -160,10 +160,12 @@ def write_report(cfg, sections, outdir, *, elapsed, passed, plots=True):
     lat = next((s for s in sections if s.key == "lattice"), None)
     fip = next((s for s in sections if s.key == "fipy"), None)
     if lat is not None and fip is not None:
-        name = f"fipy dz=1 ({cfg.law})"
+        from .study_fipy import fipy_name, ref_name  # noqa: PLC0415
+
+        name = fipy_name(cfg.L, cfg.law)
         if name in fip.curves:
             lat.extra["fipy_curve"] = fip.curves[name]
-            lat.extra["fipy_ref_last"] = fip.curves[f"reference ({cfg.law})"].rho[-1]
+            lat.extra["fipy_ref_last"] = fip.curves[ref_name(cfg.L, cfg.law)].rho[-1]
     if plots:
         from .plots import draw_all  # noqa: PLC0415
 
