@@ -145,6 +145,16 @@ def test_eq28_solves_its_equation_and_eq30_is_its_leading_order():
     np.testing.assert_allclose(knight(t, **p), e30, rtol=1e-13)
 
 
+def test_gap_origin_needs_the_gap_to_rise_from_below():
+    from validation.compare import first_time_within, gap_origin
+
+    t = np.arange(6.0)
+    assert gap_origin(t, [0.84, 0.3, 0.5, 0.79, 0.81, 0.9]) == 4.0
+    assert gap_origin(t, [0.9, 0.85, 0.82, 0.81, 0.8, 0.9]) is None
+    assert first_time_within(t, [1, 0, 1, 0, 0, 0], 0.5) == 3.0
+    assert first_time_within(t, [0, 0, 0, 0, 0, 1], 0.5) is None
+
+
 def test_block_density_round_trip():
     a = np.array([0.5, 0.9, 0.99])
     np.testing.assert_allclose(bulk_from_lattice(block_density_lattice(a, 17.0), 17.0), a)

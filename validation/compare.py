@@ -62,9 +62,16 @@ def _fmt(x, spec=".4g"):
 
 
 def gap_origin(times, gap, threshold=0.8):
-    """First time at which the interface gap reaches ``threshold`` (None if never)."""
-    hit = np.nonzero(np.asarray(gap) >= threshold)[0]
-    return None if hit.size == 0 else float(np.asarray(times)[hit[0]])
+    """First time at which the interface gap rises to ``threshold`` from below.
+
+    As in the paper (and granlog's ``origin = "gap"``): a random initial state may
+    start with a large gap at its top site, which does not count; the clock starts at
+    the first compared time t_k with gap(t_{k-1}) < threshold <= gap(t_k). None if
+    that never happens.
+    """
+    gap = np.asarray(gap)
+    hit = np.nonzero((gap[1:] >= threshold) & (gap[:-1] < threshold))[0]
+    return None if hit.size == 0 else float(np.asarray(times)[hit[0] + 1])
 
 
 def first_time_within(t, err, tol):
@@ -135,7 +142,7 @@ def run_comparison(cfg, fipy_section=None):
     pre = solve_reference(rho0, dense, gamma=g, D=D, law=law, method=method,
                           keep_profiles=False)
     t0 = gap_origin(dense, pre.gap)
-    t0_note = "first time with gap >= 0.8 (dense pass, 40 times per decade)"
+    t0_note = "first time the gap rises to 0.8 from below (dense pass, 40 times per decade)"
     if t0 is None:
         t0 = float(dense[-1])
         t0_note = "the gap never reached 0.8: origin put at the end of the dense pass"
@@ -211,9 +218,12 @@ def run_comparison(cfg, fipy_section=None):
     # granlog's meanfield / asymptotic from the lattice profile at t0
     b_t0 = int(ref.interface[k0])
     a0_g = B / b_t0
+    # the tight solve leaves round-off (|rho| ~ 1e-15) outside [0, 1], which granlog's
+    # scene validation rejects: hand it the clipped profile
+    prof_t0 = np.clip(ref.rho[k0], 0.0, 1.0)
     g_mf = {}
     for k in (1.0, 2.0):
-        out = run_granlog("meanfield", ref.rho[k0], tt, gamma=g, D=D, law=law,
+        out = run_granlog("meanfield", prof_t0, tt, gamma=g, D=D, law=law,
                           meanfield_prefactor=k, name=f"granlog meanfield k={k:g}")
         status[out.curves.name if out.ok else f"granlog meanfield k={k:g}"] = out.status
         if out.ok:
@@ -233,7 +243,7 @@ def run_comparison(cfg, fipy_section=None):
         elif out.status.startswith("failed"):
             sec.checks.append(Check(name=f"granlog meanfield k={k:g} runs", value=np.nan,
                                     tolerance="runs", passed=False, note=out.status))
-    out = run_granlog("asymptotic", ref.rho[k0], tt, gamma=g, D=D, law=law,
+    out = run_granlog("asymptotic", prof_t0, tt, gamma=g, D=D, law=law,
                       name="granlog asymptotic")
     status["granlog asymptotic"] = out.status
     g_asym = None
