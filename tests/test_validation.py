@@ -353,3 +353,34 @@ def test_cli_exposes_validate():
     assert args._module.HELP
     default = parser.parse_args(["validate"])
     assert default.output == "validation-out" and not default.quick
+
+
+@fipy_only
+def test_fipy_on_a_finer_grid_matches_the_semi_discrete_eq6():
+    pytest.importorskip("fipy")
+    from validation.fipy_model import solve_fipy
+
+    r0 = refine_initial(np.random.default_rng(4).uniform(0, 1, 6), 0.5)
+    t = np.array([0.0, 0.5, 1.0])
+    f = solve_fipy(r0, t, dz=0.5, tol=1e-6, convention="centre")
+    ref = solve_reference(r0, t, dz=0.5, convention="centre")
+    assert np.max(np.abs(f.density - ref.density)) < 1e-4
+    assert f.mass_drift() < 1e-12
+
+
+@fipy_only
+@pytest.mark.slow
+def test_fipy_default_control_meets_1e4_to_late_times():
+    """The acceptance number on a second seed and both laws, to t = 1e4 (minutes)."""
+    pytest.importorskip("fipy")
+    from validation.config import log_times
+    from validation.fipy_model import Column, solve_fipy_columns
+
+    r0 = np.random.default_rng(11).uniform(0, 1, 48)
+    t = log_times(1e4, 8)
+    laws = ("exponential", "fermi")
+    out = solve_fipy_columns([Column(r0, law=law) for law in laws], t)
+    for law, f in zip(laws, out, strict=True):
+        ref = solve_reference(r0, t, law=law)
+        assert np.max(np.abs(f.density - ref.density)) <= 1e-4, law
+        assert f.mass_drift() <= 1e-10
