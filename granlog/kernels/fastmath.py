@@ -126,7 +126,8 @@ EXP_NEG_MIN = -760.0
 _EXP_MAX = 1100.0                    # |x| clamp of :func:`exp` (exp(+-1100) is inf / 0)
 
 #: Vector width (bits) requested from LLVM by :func:`prefer_wide_vectors`; 0 leaves
-#: LLVM's own choice (256 bit on recent Intel cores). Read at compile time.
+#: LLVM's own choice (256 bit on recent Intel cores). Read at compile time: after a
+#: change, delete numba's cache of granlog/kernels (``__pycache__/*.nbi, *.nbc``).
 PREFER_VECTOR_WIDTH = 512
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -160,8 +161,16 @@ def _reduced(x):
 def exp(x):
     """``exp(x)`` for any float64, branch-free and vectorisable; within 1 ulp of libm.
 
-    Overflows to ``inf`` above 709.78, rounds into the denormals below -708.40 and
-    to 0 below -745.13, returns NaN for NaN.
+    Parameters
+    ----------
+    x : float
+        Any float64.
+
+    Returns
+    -------
+    float
+        exp(x): ``inf`` above 709.78, rounded into the denormals below -708.40 and to
+        0 below -745.13, NaN for NaN.
     """
     xc = x if x > -_EXP_MAX else -_EXP_MAX
     xc = xc if xc < _EXP_MAX else _EXP_MAX
@@ -178,12 +187,24 @@ def exp(x):
 
 @_jit
 def exp_nonpositive(x):
-    """``exp(x)`` for x <= 0 (the map's arguments), within 1 ulp of libm; cheaper than exp.
+    """``exp(x)`` for the arguments of the mobility in Eq. (10), x <= 0; within 1 ulp.
 
-    Valid for x <= 354 and NaN-free x (NaN gives a meaningless finite value: the map
-    never uses it there, its guards select 0). One scale ``s = 2**(k + 512)`` (normal
-    for -1097 <= k <= 511) and a final product with 2**-512 that is exact for normal
-    results and rounds once into the denormals, as libm does.
+    Parameters
+    ----------
+    x : float
+        x <= 354, not NaN (NaN gives a meaningless finite value: the map never uses
+        it there, its guards select 0); -inf and x < -760 give 0.
+
+    Returns
+    -------
+    float
+        exp(x), equal to :func:`exp` on this range.
+
+    Notes
+    -----
+    One scale ``s = 2**(k + 512)`` (normal for -1097 <= k <= 511) and a final product
+    with 2**-512 that is exact for normal results and rounds once into the denormals,
+    as libm does: one operation fewer than :func:`exp`'s split scale.
     """
     xc = x if x > EXP_NEG_MIN else EXP_NEG_MIN
     kd, em1 = _reduced(xc)

@@ -243,8 +243,21 @@ def flux_pass(rho, F, inv_gamma, law):
 def update_pass(rho, F, D, count_bad):
     """``rho += D (F[1:] - F[:-1])`` in place, the update of Eq. (10).
 
-    Returns the number of updated sites outside ``[-RANGE_TOL, 1 + RANGE_TOL]`` or not
-    finite when ``count_bad`` is true (a vectorised count), else 0.
+    Parameters
+    ----------
+    rho : ndarray, shape (L,)
+        Densities, updated in place.
+    F : ndarray, shape (L + 1,)
+        Face fluxes from :func:`flux_pass`.
+    D : float
+        Model parameter D.
+    count_bad : bool
+        Count the updated sites outside ``[-RANGE_TOL, 1 + RANGE_TOL]`` or not finite.
+
+    Returns
+    -------
+    int
+        That count (a vectorised reduction) when ``count_bad``, else 0.
     """
     prefer_wide_vectors()
     L = rho.shape[0]
@@ -262,10 +275,24 @@ def update_pass(rho, F, D, count_bad):
 
 @_jit
 def step_once(rho, F, D, inv_gamma, law):
-    """One step of Eq. (10) on one profile ``rho[L]``, in place (``F[L + 1]`` is scratch).
+    """One step of Eq. (10) on one profile, in place.
 
-    Two passes (:func:`flux_pass`, :func:`update_pass`); bitwise equal to one step of
-    :func:`advance`, which fuses them.
+    Parameters
+    ----------
+    rho : ndarray, shape (L,)
+        Densities, advanced in place.
+    F : ndarray, shape (L + 1,)
+        Scratch for the face fluxes.
+    D, inv_gamma : float
+        D and 1 / gamma.
+    law : int
+        :data:`EXPONENTIAL` or :data:`FERMI`.
+
+    Notes
+    -----
+    Two passes (:func:`flux_pass`, :func:`update_pass`), IEEE denormals (no flushing);
+    bitwise equal to one step of :func:`advance` (which fuses them) wherever no
+    denormal occurs.
     """
     flux_pass(rho, F, inv_gamma, law)
     update_pass(rho, F, D, False)
@@ -480,11 +507,22 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
 
 @_jit
 def reduce_observables(rho, threshold, H, interface, gap, bad_site):
-    """H = sum z rho(z), interface b and gap of every seed; first invalid site per seed.
+    """Observables of the state of Eq. (10) for every seed, at an output time.
 
-    ``bad_site[j]`` is the first 0-based site outside [0, 1] (beyond RANGE_TOL) or
-    non-finite, or -1. One thread: O(n L) work per output time, microseconds, while a
-    parallel region costs milliseconds to start on a loaded machine.
+    Parameters
+    ----------
+    rho : ndarray, shape (n, L)
+        Profiles.
+    threshold : float
+        The interface b is the top-most site with ``rho > threshold`` (0 if none).
+    H, interface, gap, bad_site : ndarray, shape (n,)
+        Outputs: H = sum_z z rho(z), b, the gap rho(b) - rho(b+1), and the first 0-based
+        site outside [0, 1] (beyond :data:`RANGE_TOL`) or not finite, or -1.
+
+    Notes
+    -----
+    One thread: O(n L) work per output time takes microseconds, while a parallel region
+    cost milliseconds to start on the loaded benchmark machine.
     """
     n, L = rho.shape
     for j in range(n):
