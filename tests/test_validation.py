@@ -384,3 +384,23 @@ def test_fipy_default_control_meets_1e4_to_late_times():
         ref = solve_reference(r0, t, law=law)
         assert np.max(np.abs(f.density - ref.density)) <= 1e-4, law
         assert f.mass_drift() <= 1e-10
+
+
+def test_failed_check_gives_nonzero_exit(monkeypatch, tmp_path):
+    pytest.importorskip("fipy")
+    import validation.runner as runner
+    from granlog.cli import main as granlog_main
+
+    seen = {}
+
+    def fake(cfg, outdir, *, plots=True, log=print):
+        seen["cfg"], seen["outdir"] = cfg, outdir
+        return [], False
+
+    monkeypatch.setattr(runner, "run_suite", fake)
+    assert runner.main(["--quick", "-o", str(tmp_path)]) == 1
+    assert seen["cfg"].name == "quick"
+    assert granlog_main(["validate", "-o", str(tmp_path)]) == 1
+    assert seen["cfg"].name == "full" and seen["outdir"] == str(tmp_path)
+    monkeypatch.setattr(runner, "run_suite", lambda *a, **k: ([], True))
+    assert granlog_main(["validate", "--quick", "--no-plots"]) == 0
