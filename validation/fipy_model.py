@@ -79,7 +79,7 @@ __all__ = [
 ]
 
 #: Default local-error target per step (in units of rho_bar) of the time-step control.
-DEFAULT_TOL = 1e-7
+DEFAULT_TOL = 5e-8
 #: Residual (in units of rho, every cell) at which the Picard sweeps of a step stop.
 SWEEP_TOL = 1e-9
 #: Relative residual |L x - b| / |b| asked of FiPy's LU solver in every sweep.
