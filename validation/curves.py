@@ -65,18 +65,3 @@ class Curves:
         if self.mass is None:
             return float("nan")
         return float(np.max(np.abs(self.mass - self.mass[0])) / abs(self.mass[0]))
-
-    def density_as_lattice(self):
-        """``density`` converted to the lattice convention of a column of unit sites.
-
-        With B and H in physical units, H_lattice = H_centre + B / 2 (cells of unit
-        height), so rho_lattice = B^2 / (2 H_centre + B).
-        """
-        if self.convention == "lattice" and self.dz == 1.0:
-            return self.density
-        B = self.mass
-        if self.convention == "centre":
-            Hc = self.H
-        else:
-            Hc = self.H - B * self.dz / 2.0
-        return B * B / (2.0 * Hc + B)

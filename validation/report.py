@@ -78,10 +78,11 @@ def markdown(cfg, sections, *, elapsed, passed):
     out.append("## Files")
     out.append("")
     out.append("`curves.nc` (netCDF4) holds every compared curve: one group per study "
-               "(`fipy`, `lattice`, `continuum`, `mass`) with variables "
+               "(`fipy`, `lattice`, `continuum`) with variables "
                "`density(curve, time)`, `interface(curve, time)`, `gap(curve, time)`, "
                "`mass(curve, time)` (NaN where a curve has no value), profiles where kept, "
-               "and the group `asymptotic_long` (mean field against Eqs. (28)/(30)).")
+               "and the groups `asymptotic_long` (mean field against Eqs. (28)/(30) to t = 1e15) "
+               "and `keff` (the prefactor k_eff(t) of the lattice).")
     return "\n".join(out) + "\n"
 
 
