@@ -115,11 +115,22 @@ def stability_bound(gamma, law="exponential"):
     non-negative, so the map keeps 0 <= rho <= 1 whenever
     ``D <= min(1 / m(0), 1 / M(gamma))``. For the exponential law m(0) = 1 and
     M = gamma / e: the bound is ``min(1, e / gamma)`` (DESIGN.md). For the Fermi law
-    m(0) = 1 / (1 + e^{-1/gamma}), so the bound can exceed 1 (1.368 at gamma = 1).
+    m(0) = 1 / (1 + e^{-1/gamma}), so the bound can exceed 1 (1.368 at gamma = 1); there
+    the 1/m(0) side is lowered by a relative 1e-10 so that rounding cannot make a density
+    negative (at exactly 1/m(0), rho(z) - D F(z) can round to -1 ulp).
     The bound is sharp for the exponential law and matches the measured edge of the
     Fermi law to ~1e-3 (``docs/stability.md``).
     """
     if not gamma > 0:
         raise ValueError(f"gamma = {gamma!r} is out of range: allowed > 0")
     gamma = float(gamma)
-    return min(1.0 / _sup_m(gamma, law), 1.0 / _sup_k_m(gamma, law))
+    low_side = 1.0 / _sup_m(gamma, law)
+    if low_side > 1.0:
+        # Fermi: D > 1, so D F(z) can exceed rho(z) by an ulp when D m(alpha) rounds to 1;
+        # a relative margin of 1e-10 keeps rho >= 0 exactly in float64.
+        low_side *= 1.0 - _LOW_SIDE_MARGIN
+    return min(low_side, 1.0 / _sup_k_m(gamma, law))
+
+
+#: Relative margin below 1/m(0) when that side binds (Fermi law): see stability_bound.
+_LOW_SIDE_MARGIN = 1e-10

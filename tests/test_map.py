@@ -168,3 +168,25 @@ def test_other_solvers_not_implemented_or_working():
             assert name in str(exc)
         else:
             assert ds.attrs["solver"] in (name, "auto")
+
+
+@pytest.mark.parametrize("gamma", [0.5, 1.0625, 2.0])
+@pytest.mark.parametrize("scale", [1e-100, 1e-3, 1.0])
+def test_fermi_at_its_bound_never_goes_negative(gamma, scale):
+    # D > 1 for the Fermi law: at D = 1/m(0) exactly, rho - D F rounds to -1 ulp
+    # (found by hypothesis); the enforced bound keeps rho >= 0 exactly.
+    D = granlog.stability_bound(gamma, "fermi")
+    s = Scene(L=6, gamma=gamma, D=D, mobility="fermi", low=0.0, high=scale, seeds=8,
+              t_max=50, n_times=10, profiles=True)
+    ds = granlog.run(s, progress=False)
+    assert ds.rho.values.min() >= 0.0
+
+
+def test_fermi_exactly_at_one_over_m0_can_round_negative():
+    # the reason for the margin: without it the same start goes below 0 by an ulp
+    gamma = 1.0625
+    D = 1.0 + np.exp(-1.0 / gamma)
+    s = Scene(L=2, gamma=gamma, D=D, mobility="fermi", low=0.0, high=1e-100, seeds=64,
+              times=[0, 1], profiles=True, check=False)
+    ds = granlog.run(s, progress=False)
+    assert ds.rho.values.min() < 0.0

@@ -34,7 +34,9 @@ def test_sharp_bound(gamma):
 
 def test_fermi_bound_exceeds_one_at_moderate_gamma():
     assert S.sharp_bound(1.0, "fermi") == pytest.approx(1 + math.exp(-1.0), rel=1e-12)
-    assert stability_bound(1.0, "fermi") == pytest.approx(1 + math.exp(-1.0), rel=1e-12)
+    # granlog keeps a relative 1e-10 below 1/m(0) so that rounding cannot go negative
+    assert stability_bound(1.0, "fermi") == pytest.approx(1 + math.exp(-1.0), rel=2e-10)
+    assert stability_bound(1.0, "fermi") < 1 + math.exp(-1.0)
     assert stability_bound(1.0, "fermi") > 1.36
 
 
