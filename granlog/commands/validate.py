@@ -14,13 +14,14 @@ HELP = "run the validation suite (FiPy, tight Eq. (9), continuum limit, mean fie
 
 
 def add_arguments(parser):
-    """``--quick``, ``-o/--output DIR`` (default ``validation-out``), ``--no-plots``."""
-    parser.add_argument("--quick", action="store_true",
-                        help="small lattice and short times (about a minute; run by the tests)")
-    parser.add_argument("-o", "--output", default="validation-out", metavar="DIR",
-                        help="directory for report.md, PNG figures and curves.nc "
-                             "(default: validation-out)")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    """``--quick``, ``-o/--output DIR`` (default ``validation-out``), ``--no-plots``.
+
+    The options are the runner's own (``validation.runner.add_arguments``, light to
+    import), so ``granlog validate`` and ``python -m validation`` cannot drift apart.
+    """
+    from validation.runner import add_arguments as runner_arguments  # noqa: PLC0415
+
+    runner_arguments(parser)
 
 
 def main(args):
