@@ -42,7 +42,7 @@ def _warm():
 def _timed_sweep(client, scene, seeds_per_task):
     """Wall time of the tasks of ``scene`` on ``client`` (submit to last result)."""
     from granlog.sweep import plan_sweep
-    from granlog.tasks import execute
+    from granlog.sweep.execute import execute
 
     plan = plan_sweep(scene, seeds_per_task=seeds_per_task)
     n_workers = len(client.scheduler_info()["workers"])

@@ -138,15 +138,20 @@ def _compiled_model(cfg):
     return rhs, jac_diagonals
 
 
-def _run_ode(cfg, rtol, atol):
-    from granlog.solvers.ode import solve_ode
+def _solve(name, scene, y0, times):
+    """Solver ``name`` on ``y0`` with the parameters of ``scene``."""
+    from granlog.solvers.base import Problem, get_solver
 
+    return get_solver(name).solve(Problem.from_scene(scene, y0, times))
+
+
+def _run_ode(cfg, rtol, atol):
     sc = _scene(cfg, "ode", rtol=rtol, atol=atol)
     y0 = _initial(cfg)[None, :]
     times = _times(cfg)
 
     def go():
-        return solve_ode(sc, y0, times)
+        return _solve("ode", sc, y0, times)
 
     return go
 
@@ -324,33 +329,25 @@ def _measure(cfg, out_dir, log):
             record("cvode", f"CVODE BDF rtol={rtol:g}", _run_cvode(cfg, rtol, atol),
                    lambda y: _density_from_profiles(y, B), repeats=max(1, reps - 1),
                    rtol=rtol, atol=atol)
-    try:
-        from granlog.solvers.map import solve_map
-    except ImportError:
-        solve_map = None
-    if solve_map is not None:
-        # 1e11 site updates at full size: one run, after a short warm-up of the kernel
-        sc = _scene(cfg, "map")
-        y0 = _initial(cfg)[None, :]
-        solve_map(sc, y0, times[:2])
-        record("map", "map (Eq. 10, dt = 1)", lambda: solve_map(sc, y0, times),
-               lambda r: r.density[0], repeats=1, warmup=False)
-    from granlog.solvers.asymptotic import solve_asymptotic
-    from granlog.solvers.meanfield import solve_meanfield
-
+    # 1e11 site updates at full size: one run, after a short warm-up of the kernel
+    sc = _scene(cfg, "map")
+    y0 = _initial(cfg)[None, :]
+    _solve("map", sc, y0, times[:2])
+    record("map", "map (Eq. 10, dt = 1)", lambda: _solve("map", sc, y0, times),
+           lambda r: r.density[0], repeats=1, warmup=False)
     y0 = _initial(cfg)[None, :]
     record("meanfield", "meanfield (Eq. 23, k = 1)",
-           lambda: solve_meanfield(_scene(cfg, "meanfield"), y0, times),
+           lambda: _solve("meanfield", _scene(cfg, "meanfield"), y0, times),
            lambda r: r.density[0])
     # the dH/dt balance's prefactor, for information (auto keeps the scene's k)
     record("meanfield-k2", "meanfield (Eq. 23, k = 2)",
-           lambda: solve_meanfield(_scene(cfg, "meanfield", meanfield_prefactor=2.0), y0,
+           lambda: _solve("meanfield", _scene(cfg, "meanfield", meanfield_prefactor=2.0), y0,
                                    times),
            lambda r: r.density[0])
     ent = record("asymptotic", "asymptotic (Eq. 30)",
-                 lambda: solve_asymptotic(_scene(cfg, "asymptotic"), y0, times),
+                 lambda: _solve("asymptotic", _scene(cfg, "asymptotic"), y0, times),
                  lambda r: r.density[0])
-    va = solve_asymptotic(_scene(cfg, "asymptotic"), y0, times).attrs["valid_from"]
+    va = _solve("asymptotic", _scene(cfg, "asymptotic"), y0, times).attrs["valid_from"]
     ent["valid_from"] = float(va)
     if ent["status"] == "ok" and not math.isfinite(ent["error"]):
         ent["status"] = "failed"

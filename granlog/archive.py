@@ -10,11 +10,19 @@ from __future__ import annotations
 
 import os
 import tempfile
+import threading
 from pathlib import Path
 
 import xarray as xr
 
-__all__ = ["to_netcdf", "open_archive", "ArchiveError", "REQUIRED_VARIABLES"]
+from .errors import ArchiveError
+
+__all__ = ["to_netcdf", "open_archive", "ArchiveError", "REQUIRED_VARIABLES", "NETCDF_LOCK"]
+
+#: Serialises granlog's NetCDF reads and writes within a process: netCDF4 >= 1.6.1 is not
+#: thread-safe, even on different files (pydata/xarray#7079, #9125), and sweep tasks run
+#: in threads under the threaded scheduler or a LocalCluster with processes=False.
+NETCDF_LOCK = threading.RLock()
 
 #: Variables each kind of archive must hold (``granlog_kind`` attribute).
 REQUIRED_VARIABLES = {
@@ -23,10 +31,6 @@ REQUIRED_VARIABLES = {
     "fit_profile": ("value", "stderr", "success"),
     "compare": ("value", "success"),
 }
-
-
-class ArchiveError(ValueError):
-    """A file is not a readable granlog archive; the message names file and problem."""
 
 
 def _encoding(ds, complevel):

@@ -26,7 +26,7 @@ COMMANDS = {
 
 
 def build_parser():
-    from . import __version__
+    from ._version import __version__
 
     parser = argparse.ArgumentParser(
         prog="granlog",
@@ -54,12 +54,11 @@ def main(argv=None):
     if args.command is None:
         parser.print_help()
         return 2
-    from ._validate import SceneError
-    from .archive import ArchiveError
+    from .errors import ArchiveError, ExecutionError, OutputError, SceneError
 
     try:
         return int(args._module.main(args) or 0)
-    except (SceneError, ArchiveError, FileNotFoundError) as exc:
+    except (SceneError, ArchiveError, OutputError, ExecutionError, FileNotFoundError) as exc:
         print(f"granlog {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

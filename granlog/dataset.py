@@ -13,7 +13,9 @@ import datetime as _dt
 import numpy as np
 import xarray as xr
 
-__all__ = ["to_dataset", "scene_attrs", "VARIABLE_META"]
+from ._version import __version__
+
+__all__ = ["to_dataset", "scene_attrs", "attr_value", "VARIABLE_META"]
 
 #: long_name and units of every variable granlog writes.
 VARIABLE_META = {
@@ -32,7 +34,7 @@ VARIABLE_META = {
 }
 
 
-def _attr_value(v):
+def attr_value(v):
     """A NetCDF-safe attribute value (no bool, None, dict or nested lists)."""
     if isinstance(v, bool | np.bool_):
         return np.int8(v)
@@ -50,9 +52,7 @@ def _attr_value(v):
 
 def scene_attrs(scene):
     """Dataset attributes that record the scene: every field (NetCDF-safe) and its TOML."""
-    from . import __version__
-
-    attrs = {k: _attr_value(v) for k, v in scene.to_dict().items()}
+    attrs = {k: attr_value(v) for k, v in scene.to_dict().items()}
     attrs["scene_toml"] = scene.to_toml()
     attrs["granlog_version"] = __version__
     attrs["granlog_kind"] = "run"
@@ -65,7 +65,7 @@ def _var(dims, data, name, **extra):
     return xr.Variable(dims, data, {"long_name": long_name, "units": units, **extra})
 
 
-def to_dataset(result, scene, seeds, *, solver=None, history=None):
+def to_dataset(result, scene, seeds, *, time=None, solver=None, history=None):
     """Build the run Dataset from a solver result.
 
     Parameters
@@ -74,17 +74,19 @@ def to_dataset(result, scene, seeds, *, solver=None, history=None):
     scene : Scene
     seeds : list of int
         The ``seed`` coordinate.
+    time : ndarray, optional
+        The ``time`` coordinate (default ``result.time``; a continued run labels its
+        outputs with absolute model times).
     solver : str, optional
         Name of the solver that ran (default ``scene.solver``).
     history : str, optional
         Line for the ``history`` attribute (default: time stamp and command).
     """
-    from . import __version__
-
     L = result.rho_last.shape[-1] if result.rho_last is not None else scene.L
     coords = {
         "seed": _var(("seed",), np.asarray(seeds, dtype=np.int64), "seed"),
-        "time": _var(("time",), np.asarray(result.time, dtype=np.float64), "time"),
+        "time": _var(("time",), np.asarray(result.time if time is None else time,
+                                           dtype=np.float64), "time"),
         "z": _var(("z",), np.arange(1, L + 1, dtype=np.int64), "z"),
     }
     data = {
@@ -106,7 +108,7 @@ def to_dataset(result, scene, seeds, *, solver=None, history=None):
     attrs = scene_attrs(scene)
     attrs["solver"] = solver or scene.solver
     for k, v in result.attrs.items():
-        attrs[f"solver_{k}" if not k.startswith("solver") else k] = _attr_value(v)
+        attrs[f"solver_{k}" if not k.startswith("solver") else k] = attr_value(v)
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     attrs["history"] = history or f"{stamp} granlog {__version__}: run ({attrs['solver']})"
     return xr.Dataset(data, coords=coords, attrs=attrs)

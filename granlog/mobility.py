@@ -10,7 +10,7 @@ The flux through the bottom face of site ``z`` is (Eq. (7) with xi = 1)
 with the two walls of Section III, rho(0) = 1 and rho(L+1) = 0, so that
 F(1) = 0 and F(L+1) = 0 and the mass is conserved exactly.
 
-Guard (see DESIGN.md): where ``1 - rho(z-1) <= 0`` or ``rho(z) <= 0`` the flux is
+Guard: where ``1 - rho(z-1) <= 0`` or ``rho(z) <= 0`` the flux is
 defined as 0, its smooth limit, instead of letting inf/nan through.
 """
 
@@ -20,7 +20,6 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 __all__ = [
     "MOBILITIES",
@@ -93,6 +92,8 @@ def _sup_k_m(gamma, law):
     # M(gamma) = sup_{k >= 0} k m(k): the largest inflow into a site, in units of its void.
     if law == "exponential":
         return gamma / math.e
+    from scipy.optimize import minimize_scalar  # heavy; only the Fermi law needs it
+
     res = minimize_scalar(
         lambda k: -k * float(mobility(k, gamma, law)),
         bounds=(0.0, 1.0 + 60.0 * gamma),
@@ -114,7 +115,7 @@ def stability_bound(gamma, law="exponential"):
     inflow from above is at most D (1 - rho(z)) M(gamma) with M = sup_k k m(k). Both are
     non-negative, so the map keeps 0 <= rho <= 1 whenever
     ``D <= min(1 / m(0), 1 / M(gamma))``. For the exponential law m(0) = 1 and
-    M = gamma / e: the bound is ``min(1, e / gamma)`` (DESIGN.md). For the Fermi law
+    M = gamma / e: the bound is ``min(1, e / gamma)``. For the Fermi law
     m(0) = 1 / (1 + e^{-1/gamma}), so the bound can exceed 1 (1.368 at gamma = 1); there
     the 1/m(0) side is lowered by a relative 1e-10 so that rounding cannot make a density
     negative (at exactly 1/m(0), rho(z) - D F(z) can round to -1 ulp).

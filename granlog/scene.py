@@ -2,7 +2,12 @@
 
 A :class:`Scene` is validated when it is made, so that bad input raises a
 :class:`~granlog.SceneError` naming the field, its value and the allowed range
-before any work starts. Scenes round-trip exactly through TOML.
+before any work starts. Scenes are immutable (frozen dataclasses: make a changed copy
+with :meth:`Scene.replace`) and round-trip exactly through TOML. The fields, their
+defaults and ranges are listed once, in :mod:`granlog.fields`.
+
+A scene with a ``sweep`` table is a grid of member scenes (:mod:`granlog.grid`); they
+are built and validated once, when the scene is made (:attr:`Scene.members`).
 """
 
 from __future__ import annotations
@@ -17,30 +22,26 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from ._validate import SceneError, check_bool, check_choice, check_int, check_real
-from .mobility import MOBILITIES, stability_bound
+from ._checks import check_int
+from .errors import SceneError
+from .fields import (
+    FIELDS_BY_NAME,
+    GAMMA_RANGE,
+    L_LIMIT,
+    MASS_MIN,
+    ORIGINS,
+    SEEDS_LIMIT,
+    SOLVERS,
+    T_LIMIT,
+    VALUES_LIMIT,
+)
+from .grid import format_values, grid_points, sweep_lists
+from .mobility import stability_bound
 
 __all__ = [
-    "Scene", "SceneError", "SOLVERS", "ORIGINS", "log_times", "T_LIMIT", "L_LIMIT",
+    "Scene", "SceneError", "Member", "SOLVERS", "ORIGINS", "log_times", "T_LIMIT", "L_LIMIT",
     "GAMMA_RANGE", "VALUES_LIMIT", "MASS_MIN",
 ]
-
-SOLVERS = ("map", "ode", "meanfield", "asymptotic", "auto")
-ORIGINS = ("start", "gap")
-#: Largest model time a scene may ask for: float64 still resolves a unit step there
-#: for the map (2**53 ~ 9e15); we keep a decade of margin.
-T_LIMIT = 1e15
-#: Largest lattice a scene may ask for (memory: one float64 profile is 8 L bytes per seed).
-L_LIMIT = 100_000_000
-#: Allowed gamma: inside it 1/gamma, alpha/gamma and the Fermi bound stay finite and
-#: warning-free in float64 (outside, 1/gamma or (alpha - 1)/gamma overflow).
-GAMMA_RANGE = (1e-100, 1e100)
-#: Largest float64 array a scene may ask for (the state n_seeds x L, or the profiles
-#: n_seeds x n_out x L): 2**30 values = 8 GiB. Larger asks fail here, not after a run.
-VALUES_LIMIT = 2**30
-#: Smallest mass B = sum rho of a start (and smallest ``high`` of a uniform start): below
-#: it B^2 / (2 H) underflows float64 (B^2 < 1e-308) and densities go subnormal.
-MASS_MIN = 1e-100
 
 
 def log_times(t_max, n_times, *, integer=True):
@@ -56,7 +57,23 @@ def log_times(t_max, n_times, *, integer=True):
     return np.concatenate([[0.0], t]).astype(np.float64)
 
 
-@dataclass(eq=False)
+@dataclass(frozen=True)
+class Member:
+    """One point of a sweep grid: its index, position, swept values and scene.
+
+    ``scene`` is the member scene (all seeds, no sweep), or None when the member is
+    above the stability bound of the map and is recorded failed without running;
+    ``reason`` then says why.
+    """
+
+    index: int
+    position: tuple[int, ...]
+    values: dict[str, Any]
+    scene: Scene | None
+    reason: str = ""
+
+
+@dataclass(frozen=True, eq=False)
 class Scene:
     """Full description of a granlog run.
 
@@ -139,66 +156,55 @@ class Scene:
     name: str = ""
     sweep: dict = field(default_factory=dict)
 
-    def __post_init__(self):
-        self.validate()
+    def __post_init__(self) -> None:
+        self._validate()
+
+    def _set(self, name: str, value: Any) -> None:
+        # the scene is frozen; validation stores the normalised values once, here
+        object.__setattr__(self, name, value)
 
     # ------------------------------------------------------------------ validation
-    def validate(self):
+    def validate(self) -> None:
+        """Check every field again (a scene is validated when made; it cannot change)."""
+        self._validate()
+
+    def _validate(self) -> None:
         """Check every field; raise :class:`SceneError` naming field, value and range."""
-        self.L = check_int("L", self.L, lo=2, hi=L_LIMIT)
-        self.gamma = check_real("gamma", self.gamma, lo=0.0, lo_open=True)
+        spec = FIELDS_BY_NAME
+        for name in ("L", "gamma"):
+            self._set(name, spec[name].check(getattr(self, name)))
         if not GAMMA_RANGE[0] <= self.gamma <= GAMMA_RANGE[1]:
             raise SceneError(
                 f"gamma = {self.gamma!r} is out of range: allowed > 0 and within "
                 f"[{GAMMA_RANGE[0]:g}, {GAMMA_RANGE[1]:g}] (beyond, 1/gamma or "
                 "(alpha - 1)/gamma overflow float64)"
             )
-        self.D = check_real("D", self.D, lo=0.0, lo_open=True)
-        self.mobility = check_choice("mobility", self.mobility, MOBILITIES)
-        self.low = check_real("low", self.low, lo=0.0, hi=1.0)
-        self.high = check_real("high", self.high, lo=0.0, hi=1.0)
+        for name in ("D", "mobility", "low", "high"):
+            self._set(name, spec[name].check(getattr(self, name)))
         if self.low > self.high:
             raise SceneError(f"low = {self.low} > high = {self.high}: need 0 <= low <= high <= 1")
         self._check_seeds()
         self._check_initial()
-        self.t_max = check_real("t_max", self.t_max, lo=0.0, hi=T_LIMIT, lo_open=True)
-        self.n_times = check_int("n_times", self.n_times, lo=1, hi=1_000_000)
+        for name in ("t_max", "n_times"):
+            self._set(name, spec[name].check(getattr(self, name)))
         if self.times is not None:
             self._check_times()
-        self.origin = check_choice("origin", self.origin, ORIGINS)
-        self.gap_threshold = check_real(
-            "gap_threshold", self.gap_threshold, lo=0.0, hi=1.0, lo_open=True
-        )
-        self.interface_threshold = check_real(
-            "interface_threshold", self.interface_threshold, lo=0.0, hi=0.1, lo_open=True,
-            hi_open=True,
-        )
-        self.origin_max = check_real("origin_max", self.origin_max, lo=1.0, hi=T_LIMIT)
-        self.solver = check_choice("solver", self.solver, SOLVERS)
-        self.rtol = check_real("rtol", self.rtol, lo=0.0, hi=0.1, lo_open=True, hi_open=True)
-        self.atol = check_real("atol", self.atol, lo=0.0, hi=0.1, lo_open=True, hi_open=True)
-        self.profiles = check_bool("profiles", self.profiles)
-        self.check = check_bool("check", self.check)
+        for name in ("origin", "gap_threshold", "interface_threshold", "origin_max", "solver",
+                     "rtol", "atol", "profiles", "check"):
+            self._set(name, spec[name].check(getattr(self, name)))
         self._check_size()
-        self.meanfield_prefactor = check_real(
-            "meanfield_prefactor", self.meanfield_prefactor, lo=0.0, lo_open=True
-        )
-        self.target_error = check_real(
-            "target_error", self.target_error, lo=0.0, hi=0.1, lo_open=True, hi_open=True
-        )
+        for name in ("meanfield_prefactor", "target_error"):
+            self._set(name, spec[name].check(getattr(self, name)))
         if self.start_from is not None and not isinstance(self.start_from, str | Path):
             raise SceneError(f"start_from = {self.start_from!r} is not a path")
         if self.start_from is not None:
-            self.start_from = str(self.start_from)
+            self._set("start_from", str(self.start_from))
         if not isinstance(self.name, str):
             raise SceneError(f"name = {self.name!r} is not a string")
         if not isinstance(self.sweep, dict):
             raise SceneError(f"sweep = {self.sweep!r} is not a table of lists")
-        if self.sweep:
-            from .sweep import validate_sweep  # noqa: PLC0415 (sweeps are optional)
-
-            validate_sweep(self)
-        # with gamma, D or mobility swept, sweep.validate_sweep checks the bound per member
+        self._check_sweep()
+        # with gamma, D or mobility swept, the bound is checked per member (_check_sweep)
         if self.check and self.solver == "map" and not {"gamma", "D", "mobility"} & set(self.sweep):
             bound = stability_bound(self.gamma, self.mobility)
             if self.D > bound * (1 + 1e-12):
@@ -220,12 +226,79 @@ class Scene:
                 "profiles rho(z); use solver = 'map' or 'ode'"
             )
 
+    def _check_sweep(self) -> None:
+        """Build and validate every member of the sweep grid, once (see :attr:`members`).
+
+        A member that is invalid is an input error (SceneError naming the member), with
+        one exception: a member above the stability bound of the map (``check = true``)
+        is a valid question with a known answer, so it is kept as a member that will not
+        run (``scene = None`` and the bound's message as ``reason``).
+        """
+        lists = sweep_lists(self.sweep, start_from=self.start_from,
+                            explicit_initial=not isinstance(self.initial, str))
+        if not lists:
+            self._set("sweep", {})
+            self._set("_members", None)
+            return
+        base = {f.name: getattr(self, f.name) for f in fields(self)}
+        base["sweep"] = {}
+        members = []
+        for point in grid_points(lists):
+            reason = ""
+            try:
+                member: Scene | None = Scene(**{**base, **point.values})
+            except SceneError as exc:
+                if not self.check:
+                    raise SceneError(
+                        f"sweep member ({format_values(point.values)}): {exc}") from None
+                try:  # is it only the stability bound?
+                    Scene(**{**base, **point.values, "check": False})
+                except SceneError as exc2:
+                    raise SceneError(
+                        f"sweep member ({format_values(point.values)}): {exc2}") from None
+                reason = f"not run: {exc}"
+                member = None
+            members.append(Member(point.index, point.position, point.values, member, reason))
+        # the coordinates as the scene normalises them (floats for gamma, ...)
+        coords = {}
+        for d, raw in lists.items():
+            vals = []
+            for v in raw:
+                try:
+                    vals.append(getattr(Scene(**{**base, d: v, "check": False}), d))
+                except SceneError:  # valid only with other swept values (low / high)
+                    m = next(m for m in members if m.values[d] == v)
+                    s = m.scene or Scene(**{**base, **m.values, "check": False})
+                    vals.append(getattr(s, d))
+            if len(set(vals)) != len(vals):
+                raise SceneError(f"sweep.{d} = {raw!r} has repeated values")
+            coords[d] = vals
+        self._set("sweep", coords)
+        self._set("_members", tuple(members))
+
+    @property
+    def members(self) -> tuple[Member, ...]:
+        """The members of the sweep grid, in grid order (one member, this scene, if none).
+
+        Each :class:`Member` holds its grid position, the swept values and the member
+        scene (all seeds; None when it is above the stability bound and will not run).
+        """
+        found = getattr(self, "_members", None)
+        if found is None:
+            return (Member(0, (), {}, self, ""),)
+        return found
+
+    @property
+    def sweep_dims(self) -> tuple[str, ...]:
+        """The swept fields, in table order (empty without a sweep)."""
+        return tuple(self.sweep)
+
     def _check_seeds(self):
         s = self.seeds
         if isinstance(s, bool):
             raise SceneError(f"seeds = {s!r} is neither a count nor a list of integers")
         if isinstance(s, int | np.integer):
-            self.seeds = check_int("seeds", s, lo=1, hi=10_000_000)
+            self._set("seeds", check_int("seeds", s, lo=1, hi=SEEDS_LIMIT))
             return
         if isinstance(s, list | tuple | np.ndarray):
             out = [check_int("seeds[]", v, lo=0, hi=2**63 - 1) for v in list(s)]
@@ -233,7 +306,7 @@ class Scene:
                 raise SceneError("seeds = [] is empty: give a count >= 1 or a list of seeds")
             if len(set(out)) != len(out):
                 raise SceneError(f"seeds = {out!r} has repeated values")
-            self.seeds = out
+            self._set("seeds", out)
             return
         raise SceneError(f"seeds = {s!r} is neither a count nor a list of integers")
 
@@ -287,7 +360,7 @@ class Scene:
                 f"initial{which} holds a mass B = {float(mass[j])!r}: allowed B >= "
                 f"{MASS_MIN:g} (below it B^2 / (2 H) underflows float64)"
             )
-        self.initial = arr
+        self._set("initial", arr)
 
     def _check_size(self):
         """Refuse scenes whose arrays cannot fit (before any work, not after a run)."""
@@ -319,7 +392,7 @@ class Scene:
             )
         if np.any(np.diff(t) <= 0):
             raise SceneError(f"times = {t.tolist()!r} is not strictly increasing")
-        self.times = t
+        self._set("times", t)
 
     # ------------------------------------------------------------------ derived
     @property

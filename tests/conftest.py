@@ -75,3 +75,11 @@ try:
         _hyp_settings.load_profile("ci")
 except ImportError:  # pragma: no cover - hypothesis is a test extra
     pass
+
+
+def solve(name, scene, rho0, times, *, progress=None, seeds=None, t_start=None, mass=None):
+    """Run solver ``name`` on ``rho0`` with the parameters of ``scene`` (its Problem)."""
+    from granlog.solvers.base import Problem, get_solver
+
+    problem = Problem.from_scene(scene, rho0, times, seeds=seeds, t_start=t_start, mass=mass)
+    return get_solver(name).solve(problem, progress)

@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from conftest import solve
 
 from granlog import Scene, SceneError
 from granlog.solvers.asymptotic import (
     asymptotic_constants,
     asymptotic_density,
     knight_parameters,
-    solve_asymptotic,
 )
 from granlog.solvers.meanfield import meanfield_density, meanfield_time
 
@@ -76,7 +76,7 @@ def test_solver_result_and_validity():
     rho0 = np.random.default_rng(0).uniform(0, 1, (1, L))
     sc = Scene(L=L, solver="asymptotic")
     times = np.array([0.0, 1.0, 1e4, 1e10])
-    res = solve_asymptotic(sc, rho0, times)
+    res = solve("asymptotic", sc, rho0, times)
     B = rho0.sum()
     a0 = B / L
     expected = asymptotic_density(times, a0, B, 1.0, 1.0)
@@ -97,7 +97,7 @@ def test_gap_origin_uses_threshold_as_start():
     rho0 = np.random.default_rng(1).uniform(0, 1, (1, L))
     sc = Scene(L=L, solver="asymptotic", origin="gap", gap_threshold=0.85)
     times = np.array([0.0, 1e6])
-    res = solve_asymptotic(sc, rho0, times)
+    res = solve("asymptotic", sc, rho0, times)
     B = rho0.sum()
     np.testing.assert_allclose(res.density[0], asymptotic_density(times, 0.85, B, 1.0, 1.0))
     assert res.t_origin[0] == pytest.approx(meanfield_time(0.85, B / L, B, 1.0, 1.0))
@@ -107,4 +107,4 @@ def test_solver_reports_undefined_eq30():
     rho0 = np.full((1, 16), 0.5)
     sc = Scene(L=16, solver="asymptotic", gamma=3.0, origin="gap", D=0.5)
     with pytest.raises(SceneError, match="d > 1"):
-        solve_asymptotic(sc, rho0, np.array([0.0, 1.0]))
+        solve("asymptotic", sc, rho0, np.array([0.0, 1.0]))

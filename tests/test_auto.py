@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from conftest import solve
 
-from granlog import Scene, SceneError
+from granlog import ExecutionError, Scene, SceneError
 from granlog.solvers import auto
 
 TABLE = {
@@ -67,13 +68,13 @@ def test_solve_auto_runs_the_pick_and_records_it(monkeypatch):
     rho0 = np.random.default_rng(0).uniform(0, 1, (1, L))
     times = np.array([0.0, 10.0, 1e3])
     sc = Scene(L=L, solver="auto", target_error=1e-7)
-    res = auto.solve_auto(sc, rho0, times)
+    res = solve("auto", sc, rho0, times)
     assert res.attrs["solver_picked"] == "ode"
     assert res.attrs["picked_rtol"] == 1e-4 and res.attrs["atol"] == 1e-8
     assert res.attrs["target_error"] == 1e-7
     assert "L = 1024" in res.attrs["work_precision_config"]
     sc = Scene(L=L, solver="auto", target_error=0.08)
-    res = auto.solve_auto(sc, rho0, times)
+    res = solve("auto", sc, rho0, times)
     assert res.attrs["solver_picked"] == "meanfield" and res.rho_last is None
 
 
@@ -91,7 +92,7 @@ def test_shipped_table_is_usable():
 
 
 def test_missing_table_is_a_clear_error(tmp_path):
-    with pytest.raises(SceneError, match="work-precision table"):
+    with pytest.raises(ExecutionError, match="work-precision table"):
         auto.load_table(tmp_path / "none.json")
 
 

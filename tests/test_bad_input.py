@@ -12,6 +12,7 @@ import pytest
 import xarray as xr
 
 import granlog
+import granlog.engine
 from granlog import ArchiveError, Scene, SceneError, open_archive, to_netcdf
 from granlog.cli import main as cli_main
 
@@ -122,7 +123,7 @@ def test_cli_run_bad_scene_does_no_work_and_writes_nothing(tmp_path, capsys, mon
     def no_work(*a, **k):  # pragma: no cover - reaching it is the failure
         raise AssertionError("a solver was asked for")
 
-    monkeypatch.setitem(granlog.run.__globals__, "get_solver", no_work)
+    monkeypatch.setattr(granlog.engine, "get_solver", no_work)
     assert cli_main(["run", str(path), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert f"granlog run: error: scene {path}: unknown key(s) Lx" in err
@@ -211,7 +212,7 @@ def test_start_from_bad_archive_fails_before_any_work(tmp_path, monkeypatch):
     p = tmp_path / "prev.nc"
     p.write_text("not an archive")
     calls = []
-    monkeypatch.setitem(granlog.run.__globals__, "get_solver", lambda name: calls.append(name))
+    monkeypatch.setattr(granlog.engine, "get_solver", lambda name: calls.append(name))
     with pytest.raises(ArchiveError, match=re.escape(f"archive {p}: not a NetCDF file")):
         granlog.run(Scene(L=16, start_from=str(p), t_max=10), progress=False)
     assert calls == []

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import solve
 from scipy.integrate import quad, solve_ivp
 
 from granlog import Scene, SceneError, SolverFailure
@@ -16,7 +17,6 @@ from granlog.solvers.meanfield import (
     meanfield_density,
     meanfield_time,
     phi,
-    solve_meanfield,
 )
 
 LAWS = ["exponential", "fermi"]
@@ -106,7 +106,7 @@ def test_solver_result():
                meanfield_prefactor=2.0)
     times = np.array([0.0, 1.0, 1e3, 1e8])
     got = []
-    res = solve_meanfield(sc, rho0, times, progress=got.append)
+    res = solve("meanfield", sc, rho0, times, progress=got.append)
     B = rho0.sum(axis=1)
     a0 = B / L  # every uniform start occupies the top site
     for j in range(2):
@@ -126,7 +126,7 @@ def test_gap_origin_starts_at_threshold():
     L = 64
     rho0 = np.random.default_rng(0).uniform(0, 1, (1, L))
     sc = Scene(L=L, solver="meanfield", origin="gap", gap_threshold=0.8)
-    res = solve_meanfield(sc, rho0, np.array([0.0, 10.0]), t_start=np.array([5.0]))
+    res = solve("meanfield", sc, rho0, np.array([0.0, 10.0]), t_start=np.array([5.0]))
     assert res.density[0, 0] == pytest.approx(0.8, abs=1e-14)
     B = rho0.sum()
     t_cross = meanfield_time(0.8, B / L, B, 1.0, 1.0)
@@ -137,11 +137,11 @@ def test_gap_origin_starts_at_threshold():
 def test_gap_origin_failures():
     rho0 = np.full((1, 8), 0.9)
     with pytest.raises(SolverFailure, match="already"):
-        solve_meanfield(Scene(L=8, solver="meanfield", origin="gap"), rho0, np.array([0.0]))
+        solve("meanfield", Scene(L=8, solver="meanfield", origin="gap"), rho0, np.array([0.0]))
     rho0 = np.full((1, 8), 0.2)
     sc = Scene(L=8, solver="meanfield", origin="gap", origin_max=10.0)
     with pytest.raises(SolverFailure, match="origin_max"):
-        solve_meanfield(sc, rho0, np.array([0.0]))
+        solve("meanfield", sc, rho0, np.array([0.0]))
 
 
 def test_profiles_rejected():

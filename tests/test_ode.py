@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import solve
 from scipy.integrate import solve_ivp
 
 from granlog import Scene, SceneError, SolverFailure
@@ -11,7 +12,6 @@ from granlog.kernels import ode as K
 from granlog.mobility import flux
 from granlog.observables import center_of_mass, gap, interface, mean_density
 from granlog.solvers import ode as ode_mod
-from granlog.solvers.ode import solve_ode
 
 LAWS = ["exponential", "fermi"]
 
@@ -112,7 +112,7 @@ def test_ode_matches_independent_scipy_reference_early_times(law, D):
     y0 = _profiles(L, [5])
     times = np.array([0.0, 0.5, 3.0, 20.0, 150.0, 600.0])
     sc = Scene(L=L, gamma=gamma, D=D, mobility=law, solver="ode", rtol=1e-9, atol=1e-13)
-    res = solve_ode(sc, y0, times)
+    res = solve("ode", sc, y0, times)
     ref = _scipy_reference(y0[0], times, D, gamma, law)
     B = y0[0].sum()
     dens_ref = mean_density(B, center_of_mass(ref))
@@ -127,10 +127,10 @@ def test_error_decreases_with_rtol(law):
     y0 = _profiles(L, [7])
     times = np.array([0.0, 10.0, 1e3, 1e5])
     base = Scene(L=L, mobility=law, solver="ode")
-    ref = solve_ode(base.replace(rtol=1e-12, atol=1e-15), y0, times).density
+    ref = solve("ode", base.replace(rtol=1e-12, atol=1e-15), y0, times).density
     errs = []
     for rtol in (1e-4, 1e-6, 1e-8):
-        d = solve_ode(base.replace(rtol=rtol, atol=rtol * 1e-4), y0, times).density
+        d = solve("ode", base.replace(rtol=rtol, atol=rtol * 1e-4), y0, times).density
         errs.append(np.abs(d - ref).max())
     assert errs[0] > errs[1] > errs[2]
     assert errs[2] < 1e-9
@@ -139,15 +139,13 @@ def test_error_decreases_with_rtol(law):
 def test_map_converges_to_ode_at_first_order_in_D():
     """The map Eq. (10) is forward Euler with dt = D (in units of D t) of Eq. (9)."""
     pytest.importorskip("granlog.solvers.map")
-    from granlog.solvers.map import solve_map
-
     y0 = _profiles(32, [3])
     diffs = []
     for D in (0.25, 0.125):
         times = np.array([0.0, 50 / D, 200 / D])
         sc = Scene(L=32, D=D, solver="map", seeds=[3])
-        dm = solve_map(sc, y0, times).density
-        do = solve_ode(sc.replace(solver="ode", rtol=1e-10, atol=1e-14), y0, times).density
+        dm = solve("map", sc, y0, times).density
+        do = solve("ode", sc.replace(solver="ode", rtol=1e-10, atol=1e-14), y0, times).density
         diffs.append(np.abs(dm - do)[0, 1:])
     ratio = diffs[0] / diffs[1]
     assert np.all((ratio > 1.8) & (ratio < 2.4)), ratio
@@ -156,13 +154,11 @@ def test_map_converges_to_ode_at_first_order_in_D():
 def test_ode_close_to_map_at_late_times():
     """Map (dt = 1) and Eq. (9) part in the transient and meet again as ~1/t."""
     pytest.importorskip("granlog.solvers.map")
-    from granlog.solvers.map import solve_map
-
     y0 = _profiles(64, [0])
     times = np.array([0.0, 1e3, 1e5, 1e6])
     sc = Scene(L=64, solver="map", seeds=[0])
-    dm = solve_map(sc, y0, times).density[0]
-    do = solve_ode(sc.replace(solver="ode", rtol=1e-9, atol=1e-13), y0, times).density[0]
+    dm = solve("map", sc, y0, times).density[0]
+    do = solve("ode", sc.replace(solver="ode", rtol=1e-9, atol=1e-13), y0, times).density[0]
     diff = np.abs(dm - do)
     assert diff[1] > 1e-4  # the transient differs (Euler with dt = 1 is not exact)
     assert diff[2] < 1e-4
@@ -178,7 +174,7 @@ def test_mass_conserved_and_H_nonincreasing(law):
     sc = Scene(L=L, mobility=law, solver="ode", seeds=2, rtol=1e-6, atol=1e-10, t_max=1e9,
                n_times=40)
     times = sc.output_times()
-    res = solve_ode(sc, y0, times)
+    res = solve("ode", sc, y0, times)
     np.testing.assert_allclose(res.rho_last.sum(axis=1), y0.sum(axis=1), rtol=1e-12)
     assert res.attrs["max_mass_drift"] < 1e-12
     # dH/dt = -D sum F <= 0
@@ -200,7 +196,7 @@ def test_profiles_are_stored_when_asked():
     y0 = _profiles(20, [0])
     sc = Scene(L=20, solver="ode", profiles=True, rtol=1e-6, atol=1e-10)
     times = np.array([0.0, 1.0, 10.0])
-    res = solve_ode(sc, y0, times)
+    res = solve("ode", sc, y0, times)
     assert res.rho.shape == (1, 3, 20)
     np.testing.assert_array_equal(res.rho[0, 0], y0[0])
     np.testing.assert_array_equal(res.rho[0, -1], res.rho_last[0])
@@ -211,15 +207,15 @@ def test_progress_counts_model_time():
     sc = Scene(L=16, solver="ode", seeds=2, rtol=1e-5, atol=1e-9)
     got = []
     times = np.array([0.0, 2.0, 10.0])
-    solve_ode(sc, y0, times, progress=got.append)
+    solve("ode", sc, y0, times, progress=got.append)
     assert sum(got) == pytest.approx(10.0)
 
 
 def test_t_start_shifts_the_clock():
     y0 = _profiles(16, [0])
     sc = Scene(L=16, solver="ode", rtol=1e-8, atol=1e-12)
-    a = solve_ode(sc, y0, np.array([0.0, 5.0]))
-    b = solve_ode(sc, y0, np.array([0.0, 5.0]), t_start=np.array([100.0]))
+    a = solve("ode", sc, y0, np.array([0.0, 5.0]))
+    b = solve("ode", sc, y0, np.array([0.0, 5.0]), t_start=np.array([100.0]))
     np.testing.assert_allclose(a.density, b.density, atol=1e-12)
     assert b.t_last[0] == 105.0
 
@@ -229,13 +225,13 @@ def test_gap_origin_is_the_first_upcrossing():
     L = 32
     y0 = _profiles(L, [4])
     sc = Scene(L=L, solver="ode", origin="gap", rtol=1e-9, atol=1e-13)
-    res = solve_ode(sc, y0, np.array([0.0, 1.0]))
+    res = solve("ode", sc, y0, np.array([0.0, 1.0]))
     t0 = res.t_origin[0]
     assert t0 > 0 and res.attrs["t_origin_method"].startswith("bisection")
     assert res.gap[0, 0] >= sc.gap_threshold
     # independently: scan the gap on a fine grid from the start
     grid = np.concatenate([np.arange(0.0, t0, 0.25), [t0 * (1 - 1e-7), t0 * (1 + 1e-9)]])
-    scan = solve_ode(sc.replace(origin="start"), y0, grid)
+    scan = solve("ode", sc.replace(origin="start"), y0, grid)
     g = scan.gap[0]
     up = np.flatnonzero((g[:-1] < sc.gap_threshold) & (g[1:] >= sc.gap_threshold))
     assert up.size >= 1
@@ -246,7 +242,7 @@ def test_gap_origin_not_reached_raises():
     y0 = _profiles(16, [0])
     sc = Scene(L=16, solver="ode", origin="gap", origin_max=2.0, rtol=1e-6, atol=1e-10)
     with pytest.raises(SolverFailure, match="origin_max") as info:
-        solve_ode(sc, y0, np.array([0.0, 1.0]))
+        solve("ode", sc, y0, np.array([0.0, 1.0]))
     assert info.value.time == pytest.approx(2.0)
 
 
@@ -255,7 +251,7 @@ def test_unresolvable_times_rejected():
     y0 = _profiles(8, [0])
     sc = Scene(L=8, solver="ode")
     with pytest.raises(SceneError, match="float64"):
-        solve_ode(sc, y0, np.array([0.0, 1e15, 1e15 + 0.125]))
+        solve("ode", sc, y0, np.array([0.0, 1e15, 1e15 + 0.125]))
 
 
 @pytest.mark.parametrize(
@@ -264,7 +260,7 @@ def test_unresolvable_times_rejected():
 )
 def test_bad_initial_profiles_rejected(rho0, match):
     with pytest.raises(SceneError, match=match):
-        solve_ode(Scene(L=8, solver="ode"), rho0, np.array([0.0, 1.0]))
+        solve("ode", Scene(L=8, solver="ode"), rho0, np.array([0.0, 1.0]))
 
 
 @pytest.mark.parametrize("field, value", [("rtol", 0.0), ("rtol", 0.2), ("atol", -1.0)])
@@ -278,7 +274,7 @@ def test_step_budget_exhausted_raises_with_time(monkeypatch):
     y0 = _profiles(16, [0])
     sc = Scene(L=16, solver="ode", rtol=1e-10, atol=1e-14)
     with pytest.raises(SolverFailure, match="too many steps") as info:
-        solve_ode(sc, y0, np.array([0.0, 1e6]))
+        solve("ode", sc, y0, np.array([0.0, 1e6]))
     assert 0 < info.value.time < 1e6
 
 
@@ -291,7 +287,7 @@ def test_reaches_1e12(L, law, gamma):
     y0 = _profiles(L, [0])
     sc = Scene(L=L, gamma=gamma, mobility=law, solver="ode", t_max=1e12, n_times=25,
                rtol=1e-4, atol=1e-8)
-    res = solve_ode(sc, y0, sc.output_times())
+    res = solve("ode", sc, y0, sc.output_times())
     assert res.t_last[0] == 1e12
     assert res.attrs["max_mass_drift"] < 1e-10
     assert 0.0 <= res.rho_last.min() and res.rho_last.max() <= 1.0

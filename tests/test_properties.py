@@ -9,6 +9,7 @@ raise SceneError naming the field before any work starts.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -18,6 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import granlog
+import granlog.engine
 from granlog import Scene, SceneError, run, stability_bound
 
 SETTINGS = settings(max_examples=40, deadline=None,
@@ -179,16 +181,18 @@ def monkeypatch_session():
     """Record any call to the solver registry or the start-state maker."""
     calls = []
     mp = pytest.MonkeyPatch()
-    g = granlog.run.__globals__
-    real_solver, real_start = g["get_solver"], g["start_state"]
-    mp.setitem(g, "get_solver", lambda *a, **k: calls.append("get_solver") or real_solver(*a))
-    mp.setitem(g, "start_state", lambda *a, **k: calls.append("start_state") or real_start(*a))
+    eng = granlog.engine
+    real_solver, real_start = eng.get_solver, eng.start_state
+    mp.setattr(eng, "get_solver", lambda *a, **k: calls.append("get_solver") or real_solver(*a))
+    mp.setattr(eng, "start_state", lambda *a, **k: calls.append("start_state") or real_start(*a))
     yield calls
     mp.undo()
 
 
-def test_scene_changed_in_place_is_refused_before_work():
+def test_scene_cannot_be_changed_in_place():
     s = Scene(L=16, t_max=100)
-    s.D = 5.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.D = 5.0
+    assert s.D == 1.0
     with pytest.raises(SceneError, match="D = 5.0 is above the stability bound"):
-        run(s, progress=False)
+        s.replace(D=5.0)

@@ -215,10 +215,6 @@ def test_large_lattice():
 
 
 def test_ode_to_1e12():
-    try:
-        granlog.get_solver("ode")
-    except NotImplementedError:
-        pytest.skip("granlog.get_solver('ode') raises NotImplementedError in this version")
     row = S._ode_extreme(quick=True)
     if row["status"] == "issue":  # the solver reaches 1e12, run() around it does not
         pytest.xfail(row["note"])

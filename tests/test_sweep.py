@@ -14,9 +14,9 @@ import xarray as xr
 from conftest import requires_distributed
 
 import granlog
-from granlog import Scene, SceneError
+from granlog import ExecutionError, Scene, SceneError
 from granlog.sweep import plan_sweep, run_sweep, sweep_to_archive
-from granlog.taskstore import TaskStore, store_path
+from granlog.sweep.store import TaskStore, store_path
 
 
 def _same(a, b):
@@ -178,14 +178,14 @@ def test_archive_equals_in_memory_and_store_rules(tmp_path):
     assert rep.ok and rep.n_computed == rep.n_tasks == 8 and rep.n_from_store == 0
     _same(granlog.open_archive(out), mem)
     # a store left behind is never silently overwritten
-    with pytest.raises(SceneError, match="pass --resume"):
+    with pytest.raises(ExecutionError, match="pass --resume"):
         sweep_to_archive(s, out, scheduler="synchronous", progress=False)
-    with pytest.raises(SceneError, match="different scene"):
+    with pytest.raises(ExecutionError, match="different scene"):
         sweep_to_archive(s.replace(t_max=1000.0), out, scheduler="synchronous",
                          progress=False, resume=True)
     # nor filled by two drivers at once
     with TaskStore(store_path(out)).locked():
-        with pytest.raises(SceneError, match="in use by another granlog run"):
+        with pytest.raises(ExecutionError, match="in use by another granlog run"):
             sweep_to_archive(s, out, scheduler="synchronous", progress=False, resume=True)
     rep = sweep_to_archive(s, out, scheduler="synchronous", progress=False, resume=True)
     assert rep.n_from_store == 8 and rep.n_computed == 0 and not store_path(out).exists()

@@ -18,7 +18,7 @@ def main(args):
     if args.only:
         unknown = sorted(set(args.only) - set(BENCHMARKS))
         if unknown:
-            from .._validate import SceneError
+            from ..errors import SceneError
 
             raise SceneError(f"--only {', '.join(unknown)}: known benchmarks are "
                              f"{', '.join(BENCHMARKS)}")

@@ -48,7 +48,7 @@ def _gamma_option(text):
     try:
         return float(text)
     except ValueError:
-        from .._validate import SceneError
+        from ..errors import SceneError
 
         raise SceneError(f"--asymptotic-gamma {text!r}: expected 'run', 'free' or a "
                          "number") from None
@@ -116,8 +116,7 @@ def main(args):
     import shlex
     import sys
 
-    from .._validate import SceneError
-    from ..archive import ArchiveError
+    from ..errors import ArchiveError, SceneError
 
     try:
         res, prof, written = run_compare(

@@ -71,8 +71,7 @@ def main(args):
     from pathlib import Path
 
     from .. import to_netcdf
-    from .._validate import SceneError
-    from ..archive import ArchiveError
+    from ..errors import ArchiveError, SceneError
     from ..fit.report import fit_table, text_report
 
     try:

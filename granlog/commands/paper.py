@@ -20,7 +20,7 @@ def add_arguments(p):
 
 
 def main(args):
-    from .._validate import SceneError
+    from ..errors import SceneError
     from ..paper import reproduce_paper
 
     if args.seeds < 1:

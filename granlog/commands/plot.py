@@ -23,8 +23,7 @@ def add_arguments(p):
 
 def main(args):
     from .. import fit_profile, open_archive
-    from .._validate import SceneError
-    from ..archive import ArchiveError
+    from ..errors import ArchiveError, SceneError
     from ..plot import plot_run
 
     try:

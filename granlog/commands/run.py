@@ -26,7 +26,7 @@ def _overrides(items):
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
-            from .._validate import SceneError
+            from ..errors import SceneError
 
             raise SceneError(f"--set {item!r}: expected KEY=VALUE")
         out.update(tomllib.loads(f"{key.strip()} = {value.strip()}"))
@@ -36,7 +36,9 @@ def _overrides(items):
 def main(args):
     import time
 
-    from .. import Scene, run, to_netcdf
+    from ..api import run
+    from ..archive import to_netcdf
+    from ..scene import Scene
 
     scene = Scene.from_toml(args.scene)
     changes = _overrides(args.set)
@@ -45,14 +47,42 @@ def main(args):
     if changes:
         scene = scene.replace(**changes)
     t0 = time.perf_counter()
-    progress = False if args.no_progress else True
+    progress = False if args.no_progress else None
     if scene.sweep or args.scheduler:
-        from ..sweep import run_sweep_to_archive
-
-        return run_sweep_to_archive(scene, args.output, scheduler=args.scheduler,
-                                    resume=args.resume, progress=progress)
+        return _run_sweep_to_archive(scene, args.output, scheduler=args.scheduler,
+                                     resume=args.resume, progress=progress)
     ds = run(scene, progress=progress)
     to_netcdf(ds, args.output)
     print(f"wrote {args.output}: {ds.sizes['seed']} seed(s), {ds.sizes['time']} output times, "
           f"solver {ds.attrs['solver']}, {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _run_sweep_to_archive(scene, output, *, scheduler=None, resume=False, progress=None):
+    """Run a sweep (or a scene on a scheduler) into ``output``; print a summary.
+
+    Returns 0 when every member succeeded; 1 when some member failed (listed on
+    stderr) or the run failed (finished tasks are kept for ``--resume``).
+    """
+    import sys
+
+    from ..errors import SolverError
+    from ..sweep.api import sweep_to_archive
+
+    try:
+        rep = sweep_to_archive(scene, output, scheduler=scheduler, resume=resume,
+                               progress=progress)
+    except SolverError as exc:
+        print(f"granlog run: failed: {exc}", file=sys.stderr)
+        print(f"finished tasks are kept in {output}.parts; fix the scene or rerun with "
+              "--resume", file=sys.stderr)
+        return 1
+    text = rep.summary()
+    print(text.splitlines()[0])
+    if not rep.ok:
+        print(f"granlog run: {len(rep.failed_members)} sweep member(s) failed:",
+              file=sys.stderr)
+        for line in text.splitlines()[1:]:
+            print(line, file=sys.stderr)
+        return 1
     return 0

@@ -22,7 +22,7 @@ def fit_attrs(law, ds, model, window):
     window : dict
         What was fitted (time window, profile times and sites...), str or numbers.
     """
-    from .. import __version__
+    from .._version import __version__
 
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     attrs = {

@@ -390,7 +390,7 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
         ``verdict_bic``), the laws' expressions. Computed (not lazy): the verdict
         needs the numbers.
     """
-    from .. import __version__
+    from .._version import __version__
     from .attrs import SOURCE_ATTRS
 
     laws = list(RELAXATION_LAWS if laws is None else ([laws] if isinstance(laws, str)

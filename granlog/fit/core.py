@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from ..errors import FitError
+
 __all__ = ["fit_along", "fit_slice", "SliceFit", "FitError", "STATS", "check_errors"]
 
 #: Scalar companions of each fit, in the order of the ``stat`` axis of the block output.
@@ -43,10 +45,6 @@ _META = {
     "message": ("outcome of the fit", None),
     "report": ("lmfit fit report", None),
 }
-
-
-class FitError(RuntimeError):
-    """A fit failed and ``errors="raise"`` was asked for; the message says which and why."""
 
 
 @dataclass

@@ -54,6 +54,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numba as nb
 import numpy as np
 
+from .common import EXPONENTIAL, FERMI, LAW_CODES
+from .common import interface_gap as _interface_gap
 from .fastmath import FTZ_DAZ, exp_nonpositive, get_mxcsr, prefer_wide_vectors, set_mxcsr
 
 __all__ = [
@@ -71,9 +73,6 @@ __all__ = [
     "update_pass",
 ]
 
-EXPONENTIAL = 0
-FERMI = 1
-LAW_CODES = {"exponential": EXPONENTIAL, "fermi": FERMI}
 
 #: A density further than this outside [0, 1] counts as unstable.
 RANGE_TOL = 1e-9
@@ -438,20 +437,6 @@ def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, ba
             status[j] = 1
             bad_step[j] = k
             bad_site[j] = _first_bad_site(rho[j])
-
-
-@_jit
-def _interface_gap(rho, threshold):
-    L = rho.shape[0]
-    b = 0
-    for i in range(L - 1, -1, -1):
-        if rho[i] > threshold:
-            b = i + 1
-            break
-    if b == 0:
-        return 0, 0.0
-    above = rho[b] if b < L else 0.0
-    return b, rho[b - 1] - above
 
 
 @_jit

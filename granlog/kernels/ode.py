@@ -4,8 +4,8 @@ Eq. (9) on sites z = 1..L (0-based arrays: ``y[i]`` is site z = i + 1)::
 
     dy[i]/dt = D (F[i+1] - F[i]),   F[i] = y[i] m(y[i] / (1 - y[i-1])),
 
-with walls rho(0) = 1, rho(L+1) = 0, so ``F[0] = F[L] = 0``, and the guard of
-DESIGN.md: ``F[i] = 0`` where ``1 - y[i-1] <= 0`` or ``y[i] <= 0`` (the smooth limit).
+with walls rho(0) = 1, rho(L+1) = 0, so ``F[0] = F[L] = 0``, and the guard
+(docs/model.md): ``F[i] = 0`` where ``1 - y[i-1] <= 0`` or ``y[i] <= 0`` (the smooth limit).
 The same formulas in NumPy are :func:`granlog.mobility.flux`.
 
 Analytic Jacobian (tridiagonal). With alpha = y[i] / (1 - y[i-1]) and m' = dm/dalpha,
@@ -43,6 +43,8 @@ import math
 
 import numba as nb
 
+from .common import EXPONENTIAL, FERMI, LAW_CODES, interface_gap
+
 __all__ = [
     "EXPONENTIAL",
     "FERMI",
@@ -62,9 +64,6 @@ __all__ = [
     "interface_gap",
 ]
 
-EXPONENTIAL = 0
-FERMI = 1
-LAW_CODES = {"exponential": EXPONENTIAL, "fermi": FERMI}
 
 #: Return codes of :func:`advance`.
 STATUS = {
@@ -279,22 +278,6 @@ def gt_solve(dl, dinv, du, du2, ipiv, npiv, b):
         b[n - 2] = (b[n - 2] - du[n - 2] * b[n - 1]) * dinv[n - 2]
     for i in range(n - 3, -1, -1):
         b[i] = (b[i] - du[i] * b[i + 1] - du2[i] * b[i + 2]) * dinv[i]
-
-
-# --------------------------------------------------------------------- observables
-@_jit
-def interface_gap(y, threshold):
-    """Interface b (top-most site with y > threshold, 1-based; 0 if none) and its gap."""
-    L = y.shape[0]
-    b = 0
-    for i in range(L - 1, -1, -1):
-        if y[i] > threshold:
-            b = i + 1
-            break
-    if b == 0:
-        return 0, 0.0
-    above = y[b] if b < L else 0.0
-    return b, y[b - 1] - above
 
 
 # --------------------------------------------------------------------- one step

@@ -29,6 +29,9 @@ granlog's conventions:
   are NaN (interface 0) and ``attrs["valid_from"]`` says from which time it is
   positive. ``density`` maps to the block as in the mean field: H = B^2 / (2 rho),
   interface = ceil(B / rho), gap = rho.
+
+This module holds the mathematics; the solver (``solver = "asymptotic"``) is
+:class:`granlog.solvers.closed_form.AsymptoticSolver`.
 """
 
 from __future__ import annotations
@@ -37,12 +40,9 @@ import math
 
 import numpy as np
 
-from .._validate import SceneError
-from .base import SolverResult
-from .meanfield import _check_args, block_observables, gap_origin_shift, initial_bulk_density
+from ..errors import SceneError
 
-__all__ = ["solve_asymptotic", "asymptotic_density", "asymptotic_constants",
-           "knight_parameters"]
+__all__ = ["asymptotic_density", "asymptotic_constants", "knight_parameters"]
 
 
 def asymptotic_constants(a0, B, D, gamma, law="exponential", k=1.0):
@@ -132,101 +132,3 @@ def asymptotic_density(t, a0, B, D, gamma, law="exponential", k=1.0):
     p = knight_parameters(a0, B, D, gamma, law, k)
     t = np.asarray(t, dtype=np.float64)
     return p["rho_inf"] - p["delta_rho_inf"] / (1.0 + p["G"] * np.log1p(t / p["tau"]))
-
-
-def solve_asymptotic(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
-    """Evaluate Eq. (30) for every seed at ``times``.
-
-    Parameters
-    ----------
-    scene : Scene
-        Uses ``D, gamma, mobility, meanfield_prefactor, origin, gap_threshold,
-        interface_threshold, origin_max``.
-    rho0 : ndarray, shape (n, L)
-        Initial profiles: they fix B and a(0) = B / b(0).
-    times : ndarray
-        Output times relative to the origin (sorted, >= 0).
-    progress : callable, optional
-        ``progress(dt)`` with the model time covered (called once).
-    seeds : list of int, optional
-        Seed labels.
-    t_start : ndarray, shape (n,), optional
-        Absolute model time of ``rho0``; default 0.
-
-    Returns
-    -------
-    SolverResult
-        density = Eq. (30) (NaN where it is <= 0), H = B^2 / (2 rho),
-        interface = ceil(B / rho) (0 where NaN), gap = rho; ``rho_last`` None;
-        ``t_origin`` with origin = "gap" (the mean-field time of a = gap_threshold);
-        attrs with the Knight parameters of the first seed (``knight_*``) and
-        ``valid_from`` (latest over seeds).
-
-    Raises
-    ------
-    SceneError
-        When d <= 1 for some seed (Eq. (30) is then undefined; see
-        :func:`knight_parameters`).
-    """
-    rho0, times = _check_args(scene, rho0, times, "asymptotic")
-    n = rho0.shape[0]
-    seeds = list(range(n)) if seeds is None else list(seeds)
-    base = np.zeros(n) if t_start is None else np.asarray(t_start, dtype=np.float64)
-    a0, B, _ = initial_bulk_density(rho0, scene.interface_threshold)
-    law, k = scene.mobility, scene.meanfield_prefactor
-    rho = np.empty((n, times.size))
-    t_origin = np.empty(n) if scene.origin == "gap" else None
-    params = []
-    valid_from = np.zeros(n)
-    for j in range(n):
-        start = a0[j]
-        if t_origin is not None:
-            shift = gap_origin_shift(scene, "asymptotic", seeds[j], a0[j], B[j], base[j], k)
-            t_origin[j] = base[j] + shift
-            start = scene.gap_threshold
-        try:
-            p = knight_parameters(start, B[j], scene.D, scene.gamma, law, k)
-        except SceneError as exc:
-            raise SceneError(f"asymptotic, seed {seeds[j]}: {exc}") from None
-        params.append(p)
-        r = p["rho_inf"] - p["delta_rho_inf"] / (1.0 + p["G"] * np.log1p(times / p["tau"]))
-        bad = ~(r > 0.0)
-        rho[j] = np.where(bad, np.nan, r)
-        # Eq. (30) > 0  <=>  1 + G ln(1 + t / tau) > delta_rho_inf
-        need = (p["delta_rho_inf"] - 1.0) / p["G"]
-        valid_from[j] = 0.0 if need <= 0 else p["tau"] * math.expm1(need)
-    density, H, b, g = block_observables(rho, B[:, None])
-    if progress is not None and times[-1] > 0:
-        progress(float(times[-1]))
-    t_last = (t_origin if t_origin is not None else base) + times[-1]
-    p0 = params[0]
-    attrs = {
-        "method": "Eq. (30) of Peng & Ohta with c (Eq. (24)) and d (Eq. (28))",
-        "meanfield_prefactor": float(k),
-        "valid_from": float(valid_from.max()),
-    }
-    for key in ("rho_inf", "delta_rho_inf", "G", "tau", "c", "d"):
-        attrs[f"knight_{key}"] = float(p0[key])
-    return SolverResult(
-        time=times.copy(),
-        density=density,
-        H=H,
-        interface=b,
-        gap=g,
-        mass=B,
-        rho_last=None,
-        t_last=np.asarray(t_last, dtype=np.float64),
-        t_origin=t_origin,
-        attrs=attrs,
-        extra={
-            "valid_from": (("seed",), valid_from,
-                           {"long_name": "time from which Eq. (30) is positive",
-                            "units": "1"}),
-            **{
-                f"knight_{key}": (("seed",), np.array([p[key] for p in params]),
-                                  {"long_name": f"{key} of Eq. (1) equivalent to Eq. (30)",
-                                   "units": "1"})
-                for key in ("delta_rho_inf", "G", "tau")
-            },
-        },
-    )

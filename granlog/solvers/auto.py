@@ -29,9 +29,11 @@ import math
 from functools import lru_cache
 from pathlib import Path
 
-from .._validate import SceneError
+from ..errors import ExecutionError, SceneError
+from .base import Problem, Progress, SolverResult, get_solver
 
-__all__ = ["solve_auto", "pick_solver", "load_table", "TABLE_PATH", "CANDIDATES"]
+__all__ = ["AutoSolver", "SOLVER", "solve_auto", "pick_solver", "load_table", "TABLE_PATH",
+           "CANDIDATES"]
 
 #: Where the shipped work-precision table lives.
 TABLE_PATH = Path(__file__).resolve().parent.parent / "data" / "work_precision.json"
@@ -44,19 +46,21 @@ def _read(path):
     try:
         return json.loads(Path(path).read_text())
     except OSError as exc:
-        raise SceneError(
+        raise ExecutionError(
             f"solver = 'auto' needs the work-precision table {path} ({exc.strerror}); "
             "run `granlog bench --only work-precision` and ship its JSON"
         ) from None
     except json.JSONDecodeError as exc:
-        raise SceneError(f"work-precision table {path} is not valid JSON ({exc})") from None
+        raise ExecutionError(f"work-precision table {path} is not valid JSON ({exc}); "
+                             "reinstall granlog") from None
 
 
 def load_table(path=None):
     """The work-precision table (dict with ``config`` and ``entries``)."""
     data = _read(str(TABLE_PATH if path is None else path))
     if "entries" not in data:
-        raise SceneError(f"work-precision table {path or TABLE_PATH} has no 'entries'")
+        raise ExecutionError(f"work-precision table {path or TABLE_PATH} has no 'entries'; "
+                             "reinstall granlog")
     return data
 
 
@@ -113,31 +117,25 @@ def pick_solver(target_error, *, profiles=False, table=None):
     return min(ok, key=lambda e: (e["seconds"], e["error"]))
 
 
-def solve_auto(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
-    """Run the cheapest solver meeting ``scene.target_error`` (see the module notes).
+def solve_auto(problem: Problem, progress: Progress | None = None) -> SolverResult:
+    """Run the cheapest solver meeting ``problem.target_error`` (see the module notes).
 
-    Same signature and result as the other solvers; attrs gain ``solver_picked`` and
-    the measured numbers behind the choice.
+    Same result as the other solvers; attrs gain ``solver_picked`` and the measured
+    numbers behind the choice.
     """
-    from . import get_solver
-
     table = load_table()
-    entry = pick_solver(scene.target_error, profiles=scene.profiles, table=table)
+    entry = pick_solver(problem.target_error, profiles=problem.profiles, table=table)
     name = entry["solver"]
-    changes = {"solver": name}
+    sub = problem
     if name == "ode":
-        changes.update(rtol=float(entry["rtol"]), atol=float(entry["atol"]))
-    sub = scene.replace(**changes)
-    kwargs = {"progress": progress, "seeds": seeds}
-    if t_start is not None:
-        kwargs["t_start"] = t_start
-    result = get_solver(name)(sub, rho0, times, **kwargs)
+        sub = problem.with_options(rtol=float(entry["rtol"]), atol=float(entry["atol"]))
+    result = get_solver(name).solve(sub, progress)
     cfg = table.get("config", {})
     result.attrs.update(
         solver_picked=name,
         picked_error=float(entry["error"]),
         picked_seconds=float(entry["seconds"]),
-        target_error=float(scene.target_error),
+        target_error=float(problem.target_error),
         work_precision_config=(
             f"L = {cfg.get('L')}, gamma = {cfg.get('gamma')}, D = {cfg.get('D')}, "
             f"{cfg.get('mobility')}, t up to {cfg.get('t_max')}"
@@ -146,3 +144,16 @@ def solve_auto(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
     if name == "ode":
         result.attrs.update(picked_rtol=float(entry["rtol"]), picked_atol=float(entry["atol"]))
     return result
+
+
+class AutoSolver:
+    """``solver = "auto"``: the cheapest measured solver meeting the error target."""
+
+    name = "auto"
+
+    def solve(self, problem: Problem, progress: Progress | None = None) -> SolverResult:
+        return solve_auto(problem, progress)
+
+
+#: The registered instance.
+SOLVER = AutoSolver()

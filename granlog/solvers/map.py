@@ -11,72 +11,73 @@ import numpy as np
 
 from ..kernels import map as K
 from ..observables import mean_density
-from .base import SolverResult, UnstableRunError
+from .base import Problem, Progress, SolverResult, UnstableRunError
 
-__all__ = ["solve_map"]
+__all__ = ["MapSolver", "SOLVER", "solve_map"]
 
 
-def _raise_unstable(scene, seeds, status, bad_step, bad_site, base_step, rho):
+def _raise_unstable(problem, seeds, status, bad_step, bad_site, base_step, rho):
     j = int(np.flatnonzero(status == 1)[0])
     step = int(base_step[j] + bad_step[j]) if np.ndim(base_step) else int(base_step + bad_step[j])
     site = int(bad_site[j]) + 1
     value = float(rho[j, site - 1])
     raise UnstableRunError(
         f"the map went unstable for seed {seeds[j]} at step {step}, site z = {site} "
-        f"(rho = {value!r}, outside [0, 1] or not finite) with gamma = {scene.gamma}, "
-        f"D = {scene.D}: the stability bound is D <= min(1/m(0), 1/M(gamma)) (docs/model.md)",
+        f"(rho = {value!r}, outside [0, 1] or not finite) with gamma = {problem.gamma}, "
+        f"D = {problem.D}: the stability bound is D <= min(1/m(0), 1/M(gamma)) (docs/model.md)",
         seed=seeds[j], step=step, site=site,
     )
 
 
-def solve_map(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
-    """Run the map Eq. (10) for every seed and reduce observables at ``times``.
+def solve_map(problem: Problem, progress: Progress | None = None) -> SolverResult:
+    """Run the map Eq. (10) for every seed and reduce observables at the output times.
 
     Parameters
     ----------
-    scene : Scene
-        The run description (D, gamma, mobility, origin, thresholds, profiles, check).
-    rho0 : ndarray, shape (n, L)
-        Initial profiles (copied).
-    times : ndarray of int-valued float
-        Output step counts relative to the origin, non-decreasing.
+    problem : Problem
+        Start profiles, output step counts relative to the origin (integers), seeds,
+        absolute start steps (``t_start``, when continuing an archive), D, gamma,
+        mobility, origin, thresholds, ``profiles`` and ``check``.
     progress : callable, optional
         ``progress(dt)`` is called after each output time with the steps just made.
-    seeds : list of int, optional
-        Seed labels, for error messages.
-    t_start : ndarray, shape (n,), optional
-        Absolute step count of ``rho0`` (when continuing an archive); default 0.
 
     Returns
     -------
     SolverResult
+
+    Raises
+    ------
+    UnstableRunError
+        With ``check = false``, when a density leaves [0, 1] (seed, step and site);
+        with origin = "gap", when the gap does not reach the threshold within
+        ``origin_max`` steps.
     """
+    rho0, times, seeds, t_start = problem.rho0, problem.times, list(problem.seeds), problem.t_start
     rho = np.array(rho0, dtype=np.float64, order="C", copy=True)
     n, L = rho.shape
-    seeds = list(range(n)) if seeds is None else list(seeds)
     steps = np.asarray(np.round(times), dtype=np.int64)
-    law = K.LAW_CODES[scene.mobility]
-    check_range = not scene.check
-    B = np.sum(rho, axis=1)
+    law = K.LAW_CODES[problem.mobility]
+    check_range = not problem.check
+    B = problem.start_mass()
     status = np.zeros(n, np.int64)
     bad_step = np.zeros(n, np.int64)
     bad_site = np.full(n, -1, np.int64)
-    base = np.zeros(n, np.int64) if t_start is None else np.asarray(t_start, np.int64).copy()
+    base = np.asarray(t_start, np.int64).copy()
     t0 = base.copy()
 
     t_origin = None
-    if scene.origin == "gap":
+    if problem.origin == "gap":
         t_origin = np.zeros(n, np.int64)
-        K.find_gap_origin(rho, scene.D, scene.gamma, law, scene.gap_threshold,
-                          scene.interface_threshold, np.int64(scene.origin_max), check_range,
+        K.find_gap_origin(rho, problem.D, problem.gamma, law, problem.gap_threshold,
+                          problem.interface_threshold, np.int64(problem.origin_max), check_range,
                           t_origin, status, bad_step, bad_site)
         if np.any(status == 1):
-            _raise_unstable(scene, seeds, status, bad_step, bad_site, base, rho)
+            _raise_unstable(problem, seeds, status, bad_step, bad_site, base, rho)
         if np.any(status == 2):
             j = int(np.flatnonzero(status == 2)[0])
             raise UnstableRunError(
                 f"seed {seeds[j]}: the interface gap did not rise to gap_threshold = "
-                f"{scene.gap_threshold} within origin_max = {scene.origin_max:g} steps; "
+                f"{problem.gap_threshold} within origin_max = {problem.origin_max:g} steps; "
                 "lower gap_threshold or raise origin_max",
                 seed=seeds[j],
             )
@@ -87,7 +88,7 @@ def solve_map(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
     H = np.empty((n, T))
     iface = np.empty((n, T), np.int64)
     gap = np.empty((n, T))
-    prof = np.empty((n, T, L)) if scene.profiles else None
+    prof = np.empty((n, T, L)) if problem.profiles else None
     h = np.empty(n)
     b = np.empty(n, np.int64)
     g = np.empty(n)
@@ -96,17 +97,17 @@ def solve_map(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
     for k in range(T):
         nsteps = int(steps[k] - done)
         if nsteps > 0:
-            K.advance(rho, nsteps, scene.D, scene.gamma, law, check_range,
+            K.advance(rho, nsteps, problem.D, problem.gamma, law, check_range,
                       status, bad_step, bad_site)
             if np.any(status == 1):
-                _raise_unstable(scene, seeds, status, bad_step, bad_site, base + done, rho)
+                _raise_unstable(problem, seeds, status, bad_step, bad_site, base + done, rho)
             done = int(steps[k])
-        K.reduce_observables(rho, scene.interface_threshold, h, b, g, bad)
+        K.reduce_observables(rho, problem.interface_threshold, h, b, g, bad)
         if np.any(bad >= 0):
             status[:] = np.where(bad >= 0, 1, 0)
             bad_site[:] = bad
             bad_step[:] = 0
-            _raise_unstable(scene, seeds, status, bad_step, bad_site, base + done, rho)
+            _raise_unstable(problem, seeds, status, bad_step, bad_site, base + done, rho)
         H[:, k], iface[:, k], gap[:, k] = h, b, g
         if prof is not None:
             prof[:, k, :] = rho
@@ -125,3 +126,16 @@ def solve_map(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
         t_origin=None if t_origin is None else t_origin.astype(np.float64),
         attrs={"site_updates": int(L) * (n * int(done) + int(np.sum(base - t0)))},
     )
+
+
+class MapSolver:
+    """The exact lattice map Eq. (10) (``solver = "map"``): see :func:`solve_map`."""
+
+    name = "map"
+
+    def solve(self, problem: Problem, progress: Progress | None = None) -> SolverResult:
+        return solve_map(problem, progress)
+
+
+#: The registered instance.
+SOLVER = MapSolver()

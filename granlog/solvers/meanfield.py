@@ -11,6 +11,9 @@ Fermi law of the Discussion) and the prefactor k = ``scene.meanfield_prefactor``
 (the paper's interface argument gives k = 1, a balance of dH/dt for the block gives
 k = 2; the validation suite decides).
 
+This module holds the mathematics; the solver (``solver = "meanfield"``) is
+:class:`granlog.solvers.closed_form.MeanFieldSolver`.
+
 Exact solution. With u = a / (1 - a) (so that a = u / (1 + u), da = du / (1 + u)^2),
 Eq. (23) separates into dt = B / (k D) du / (u^2 m(u)), hence
 
@@ -46,17 +49,16 @@ import math
 import numpy as np
 from scipy.special import expi
 
-from .._validate import SceneError
+from ..errors import SceneError, SolverFailure
 from ..observables import interface
-from .base import SolverFailure, SolverResult
 
 __all__ = [
-    "solve_meanfield",
     "meanfield_density",
     "meanfield_time",
     "phi",
     "initial_bulk_density",
     "block_observables",
+    "gap_origin_shift",
 ]
 
 
@@ -195,13 +197,13 @@ def block_observables(a, B):
     return np.where(ok, a, np.nan), H, b, np.where(ok, a, np.nan)
 
 
-def gap_origin_shift(scene, name, seed, a0, B, base, k):
-    """Time for the mean-field gap a(t) to rise from ``a0`` to ``scene.gap_threshold``.
+def gap_origin_shift(problem, name, seed, a0, B, base, k):
+    """Time for the mean-field gap a(t) to rise from ``a0`` to ``problem.gap_threshold``.
 
     Raises SolverFailure when a0 is already at or above the threshold (a(t) only
     increases, so it never rises through it) or when the time exceeds ``origin_max``.
     """
-    thr = scene.gap_threshold
+    thr = problem.gap_threshold
     if a0 >= thr:
         raise SolverFailure(
             f"{name}, seed {seed}: the bulk density a(0) = {a0:.6g} is already >= "
@@ -209,98 +211,12 @@ def gap_origin_shift(scene, name, seed, a0, B, base, k):
             "rises through the threshold",
             seed=seed, time=float(base),
         )
-    law = scene.mobility
-    shift = float(meanfield_time(thr, a0, B, scene.D, scene.gamma, law, k))
-    if shift > scene.origin_max:
+    law = problem.mobility
+    shift = float(meanfield_time(thr, a0, B, problem.D, problem.gamma, law, k))
+    if shift > problem.origin_max:
         raise SolverFailure(
             f"{name}, seed {seed}: a(t) reaches gap_threshold = {thr} at t = {shift:.6g}, "
-            f"beyond origin_max = {scene.origin_max:g}",
+            f"beyond origin_max = {problem.origin_max:g}",
             seed=seed, time=float(base),
         )
     return shift
-
-
-def _check_args(scene, rho0, times, name):
-    rho0 = np.asarray(rho0, dtype=np.float64)
-    if rho0.ndim != 2 or rho0.shape[1] != scene.L:
-        raise SceneError(f"rho0 has shape {rho0.shape}: expected (n_seeds, {scene.L})")
-    if scene.profiles:
-        raise SceneError(
-            f"profiles = true with solver = {name!r}: that solver has no profiles rho(z); "
-            "use solver = 'map' or 'ode'"
-        )
-    times = np.asarray(times, dtype=np.float64)
-    if times.ndim != 1 or times.size == 0 or times[0] < 0 or np.any(np.diff(times) < 0):
-        raise SceneError(f"times must be a non-empty, sorted array of times >= 0 (got {times!r})")
-    return rho0, times
-
-
-def solve_meanfield(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
-    """Solve the mean-field equation Eq. (23) for every seed at ``times``.
-
-    Parameters
-    ----------
-    scene : Scene
-        Uses ``D, gamma, mobility, meanfield_prefactor, origin, gap_threshold,
-        interface_threshold, origin_max``.
-    rho0 : ndarray, shape (n, L)
-        Initial profiles: they fix B and a(0) = B / b(0) (:func:`initial_bulk_density`).
-    times : ndarray
-        Output times relative to the origin (sorted, >= 0).
-    progress : callable, optional
-        ``progress(dt)`` with the model time covered (called once, with ``times[-1]``).
-    seeds : list of int, optional
-        Seed labels, for messages.
-    t_start : ndarray, shape (n,), optional
-        Absolute model time of ``rho0``; default 0.
-
-    Returns
-    -------
-    SolverResult
-        density = a(t), H = B^2 / (2 a), interface = ceil(B / a), gap = a;
-        ``rho_last`` None; ``t_origin`` with origin = "gap" (the exact time at which
-        a(t) = gap_threshold).
-
-    Raises
-    ------
-    SolverFailure
-        origin = "gap" when a(0) >= gap_threshold (a(t) only increases, so it never
-        rises through the threshold) or when the crossing is later than ``origin_max``.
-    """
-    rho0, times = _check_args(scene, rho0, times, "meanfield")
-    n = rho0.shape[0]
-    seeds = list(range(n)) if seeds is None else list(seeds)
-    base = np.zeros(n) if t_start is None else np.asarray(t_start, dtype=np.float64)
-    a0, B, _ = initial_bulk_density(rho0, scene.interface_threshold)
-    law, k = scene.mobility, scene.meanfield_prefactor
-    T = times.size
-    a = np.empty((n, T))
-    t_origin = np.empty(n) if scene.origin == "gap" else None
-    for j in range(n):
-        shift = 0.0
-        if t_origin is not None:
-            shift = gap_origin_shift(scene, "meanfield", seeds[j], a0[j], B[j], base[j], k)
-            t_origin[j] = base[j] + shift
-        a[j] = meanfield_density(shift + times, a0[j], B[j], scene.D, scene.gamma, law, k)
-    density, H, b, g = block_observables(a, B[:, None])
-    if progress is not None and times[-1] > 0:
-        progress(float(times[-1]))
-    t_last = (t_origin if t_origin is not None else base) + times[-1]
-    return SolverResult(
-        time=times.copy(),
-        density=density,
-        H=H,
-        interface=b,
-        gap=g,
-        mass=B,
-        rho_last=None,
-        t_last=np.asarray(t_last, dtype=np.float64),
-        t_origin=t_origin,
-        attrs={
-            "method": "closed form of Eq. (23) with scipy.special.expi, inverted by bisection",
-            "meanfield_prefactor": float(k),
-            "a0_mean": float(np.mean(a0)),
-        },
-        extra={"a0": (("seed",), a0, {"long_name": "initial bulk density a(0) = B / b(0)",
-                                      "units": "1"})},
-    )

@@ -17,12 +17,13 @@ import math
 
 import numpy as np
 
-from .._validate import SceneError
+from ..errors import SceneError
 from ..kernels import ode as K
 from ..observables import center_of_mass, gap, interface, mean_density
-from .base import SolverFailure, SolverResult
+from .base import Problem, Progress, SolverFailure, SolverResult
 
-__all__ = ["solve_ode", "OdeIntegrator", "METHOD", "MASS_TOL", "MAX_STEPS"]
+__all__ = ["OdeSolver", "SOLVER", "solve_ode", "OdeIntegrator", "METHOD", "MASS_TOL",
+           "MAX_STEPS"]
 
 #: Short description stored in the dataset attrs.
 METHOD = (
@@ -201,25 +202,18 @@ def _check_times(times, t_base, seed):
     return ta
 
 
-def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
+def solve_ode(problem: Problem, progress: Progress | None = None) -> SolverResult:
     """Integrate the lattice equation Eq. (9) for every seed; observables at ``times``.
 
     Parameters
     ----------
-    scene : Scene
-        Uses ``D, gamma, mobility, rtol, atol, origin, gap_threshold,
-        interface_threshold, origin_max, profiles``.
-    rho0 : ndarray, shape (n, L)
-        Initial profiles (copied).
-    times : ndarray, shape (T,)
-        Output times relative to the origin, non-decreasing, >= 0.
+    problem : Problem
+        Uses ``rho0`` (copied), ``times`` (relative to the origin, sorted, >= 0),
+        ``seeds``, ``t_start``, ``mass``, ``D, gamma, mobility, rtol, atol, origin,
+        gap_threshold, interface_threshold, origin_max, profiles``.
     progress : callable, optional
         ``progress(dt)`` is called with the model time advanced (divided by the number
         of seeds, which run one after the other), so that the total is ``times[-1]``.
-    seeds : list of int, optional
-        Seed labels, for messages.
-    t_start : ndarray, shape (n,), optional
-        Absolute model time of ``rho0`` (continuing an archive); default 0.
 
     Returns
     -------
@@ -238,7 +232,7 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
         than ``MASS_TOL`` relative; the message gives the time reached and the
         diagnosis.
     SceneError
-        When output times cannot be resolved in float64 or ``rho0`` is malformed.
+        When output times cannot be resolved in float64.
 
     Notes
     -----
@@ -248,39 +242,32 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
     site after the step, which conserves the mass. RODAS4 conserves the mass exactly
     (every column of the Jacobian sums to zero), so B drifts only by round-off.
     """
-    rho0 = np.asarray(rho0, dtype=np.float64)
-    if rho0.ndim != 2 or rho0.shape[1] != scene.L:
-        raise SceneError(f"rho0 has shape {rho0.shape}: expected (n_seeds, {scene.L})")
-    if not np.all(np.isfinite(rho0)) or rho0.min() < 0 or rho0.max() > 1:
-        raise SceneError("rho0 holds densities outside [0, 1] or non-finite values")
-    times = np.asarray(times, dtype=np.float64)
-    if times.ndim != 1 or times.size == 0 or times[0] < 0 or np.any(np.diff(times) < 0):
-        raise SceneError(f"times must be a non-empty, sorted array of times >= 0 (got {times!r})")
+    rho0, times = problem.rho0, problem.times
     n, L = rho0.shape
     T = times.size
-    seeds = list(range(n)) if seeds is None else list(seeds)
-    base = np.zeros(n) if t_start is None else np.asarray(t_start, dtype=np.float64)
-    B = rho0.sum(axis=1)
+    seeds = list(problem.seeds)
+    base = problem.t_start
+    B = problem.start_mass()
 
     H = np.empty((n, T))
     iface = np.empty((n, T), dtype=np.int64)
     gp = np.empty((n, T))
-    prof = np.empty((n, T, L)) if scene.profiles else None
+    prof = np.empty((n, T, L)) if problem.profiles else None
     rho_last = np.empty((n, L))
     t_last = np.empty(n)
-    t_origin = np.empty(n) if scene.origin == "gap" else None
+    t_origin = np.empty(n) if problem.origin == "gap" else None
     stats = np.zeros((n, K.N_STATS), dtype=np.int64)
     drift = np.zeros(n)
     h_over_t = np.zeros(n)
 
     for j in range(n):
         what = f"ode, seed {seeds[j]}"
-        it = OdeIntegrator(rho0[j], scene.D, scene.gamma, scene.mobility, scene.rtol,
-                           scene.atol, t0=base[j])
+        it = OdeIntegrator(rho0[j], problem.D, problem.gamma, problem.mobility, problem.rtol,
+                           problem.atol, t0=base[j])
         t0 = float(base[j])
         if t_origin is not None:
-            t0 = it.find_gap_origin(scene.gap_threshold, scene.interface_threshold,
-                                    base[j] + scene.origin_max, what=what)
+            t0 = it.find_gap_origin(problem.gap_threshold, problem.interface_threshold,
+                                    base[j] + problem.origin_max, what=what)
             t_origin[j] = t0
         ta = _check_times(times, t0, seeds[j])
         prev = 0.0
@@ -288,7 +275,7 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
             it.advance_to(ta[k], what=what)
             y = it.y
             H[j, k] = center_of_mass(y)
-            b = interface(y, scene.interface_threshold)
+            b = interface(y, problem.interface_threshold)
             iface[j, k] = b
             gp[j, k] = gap(y, b)
             if prof is not None:
@@ -310,7 +297,7 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
         h_over_t[j] = it.h / it.t if it.t > 0 else math.nan
 
     tot = stats.sum(axis=0)
-    attrs = {"method": METHOD, "rtol": float(scene.rtol), "atol": float(scene.atol),
+    attrs = {"method": METHOD, "rtol": float(problem.rtol), "atol": float(problem.atol),
              "max_mass_drift": float(drift.max()),
              # next proposed step over the time reached (smallest over seeds): a
              # collapsing step size would show here
@@ -341,3 +328,16 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
                              {"long_name": "rejected RODAS4 steps", "units": "1"}),
         },
     )
+
+
+class OdeSolver:
+    """The lattice equation Eq. (9) by RODAS4 (``solver = "ode"``): see :func:`solve_ode`."""
+
+    name = "ode"
+
+    def solve(self, problem: Problem, progress: Progress | None = None) -> SolverResult:
+        return solve_ode(problem, progress)
+
+
+#: The registered instance.
+SOLVER = OdeSolver()

@@ -23,24 +23,23 @@ import json
 import os
 import shutil
 import tempfile
-import threading
 from contextlib import contextmanager
 from pathlib import Path
 
 import xarray as xr
 
-from ._validate import SceneError
+from ..archive import NETCDF_LOCK
+from ..errors import ExecutionError
 
-__all__ = ["TaskStore", "store_path", "STATUS_ATTR", "REASON_ATTR", "SECONDS_ATTR", "NETCDF_LOCK"]
-
-#: Serialises granlog's NetCDF reads and writes within a process: netCDF4 >= 1.6.1 is not
-#: thread-safe, even on different files (pydata/xarray#7079, #9125), and tasks run in
-#: threads under the threaded scheduler or a LocalCluster with processes=False.
-NETCDF_LOCK = threading.RLock()
+__all__ = ["TaskStore", "store_path", "read_part_attrs", "STATUS_ATTR", "REASON_ATTR",
+           "SECONDS_ATTR", "ERROR_ATTR", "DETAILS_ATTR", "NETCDF_LOCK"]
 
 STATUS_ATTR = "granlog_task_status"
 REASON_ATTR = "granlog_task_reason"
 SECONDS_ATTR = "granlog_task_seconds"
+#: Class name of the model failure of a failed task, and its details (JSON).
+ERROR_ATTR = "granlog_task_error"
+DETAILS_ATTR = "granlog_task_details"
 MANIFEST = "manifest.json"
 LOCK = "lock"
 
@@ -69,7 +68,7 @@ class TaskStore:
         try:
             return json.loads((self.path / MANIFEST).read_text())
         except (OSError, ValueError) as exc:
-            raise SceneError(f"task store {self.path}: unreadable manifest ({exc})") from None
+            raise ExecutionError(f"task store {self.path}: unreadable manifest ({exc})") from None
 
     def write_manifest(self, data):
         _atomic_write_text(self.path / MANIFEST, json.dumps(data, indent=1))
@@ -89,14 +88,14 @@ class TaskStore:
     # ------------------------------------------------------------------ lock
     @contextmanager
     def locked(self):
-        """Create the folder if needed and hold its lock; SceneError if another run holds it."""
+        """Create the folder if needed and hold its lock; ExecutionError if another run holds it."""
         self.path.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                raise SceneError(
+                raise ExecutionError(
                     f"task store {self.path} is in use by another granlog run (its lock is "
                     "held); wait for it to finish"
                 ) from None

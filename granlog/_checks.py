@@ -7,11 +7,9 @@ import numbers
 
 import numpy as np
 
-__all__ = ["SceneError", "check_int", "check_real", "check_choice", "check_bool"]
+from .errors import SceneError
 
-
-class SceneError(ValueError):
-    """A scene (or solver option) is invalid; the message names field, value and range."""
+__all__ = ["check_int", "check_real", "check_choice", "check_bool"]
 
 
 def _fmt(value):

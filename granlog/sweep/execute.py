@@ -1,7 +1,7 @@
 """Run the tasks of a sweep on Dask: one task per (member, chunk of seeds).
 
 :func:`run_task` is what a worker executes: it runs one plain scene with
-:func:`granlog.run`, catches the failures of the model, and either returns the Dataset
+:func:`granlog.engine.run_scene`, catches the failures of the model, and either returns the Dataset
 (in-memory sweeps) or writes it to the task store and returns a small
 :class:`TaskRecord` (archived sweeps: the data never travels back to the client).
 
@@ -14,9 +14,9 @@ process (one thread) per core.
 
 from __future__ import annotations
 
+import json
 import logging
 import os
-import sys
 import time
 import traceback
 import uuid
@@ -24,33 +24,40 @@ from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ._validate import SceneError
-from .solvers import SolverFailure, UnstableRunError
+import xarray as xr
+
+from ..archive import NETCDF_LOCK, to_netcdf
+from ..engine import run_scene
+from ..errors import (
+    ExecutionError,
+    GranlogError,
+    SceneError,
+    SolverError,
+    error_from_record,
+)
+from ..progress import task_bar
+from .plan import Task
+from .store import DETAILS_ATTR, ERROR_ATTR, REASON_ATTR, SECONDS_ATTR, STATUS_ATTR
 
 __all__ = ["Task", "TaskRecord", "run_task", "execute", "dask_client", "LOCAL_SCHEDULERS",
-           "MODEL_FAILURES"]
+           "MODEL_FAILURES", "default_workers"]
 
 log = logging.getLogger("granlog.sweep")
 
 #: Dask's local schedulers, usable without dask.distributed.
 LOCAL_SCHEDULERS = ("threads", "synchronous", "sync", "processes")
 #: Failures of the model itself: recorded (and stored) as the task's result.
-MODEL_FAILURES = (UnstableRunError, SolverFailure, SceneError)
-
-
-@dataclass(frozen=True)
-class Task:
-    """One unit of work: member ``member`` (flat index) and seed chunk ``chunk``."""
-
-    name: str
-    member: int
-    chunk: int
-    scene: object  # a plain Scene (no sweep) holding this chunk's seeds
+MODEL_FAILURES = (SolverError, SceneError)
 
 
 @dataclass
 class TaskRecord:
-    """What a task reports back: status, reason, compute time, whether it is stored."""
+    """What a task reports back: status, reason, compute time, whether it is stored.
+
+    A failed task also names the class of its error (``error``) and its details
+    (``details``: seed, step, site, time), so that :meth:`exception` rebuilds the
+    same error, with the same attributes, on the caller's side.
+    """
 
     name: str
     member: int
@@ -60,10 +67,19 @@ class TaskRecord:
     seconds: float = 0.0
     stored: bool = False
     attrs: dict = field(default_factory=dict)
+    error: str = ""
+    details: dict = field(default_factory=dict)
 
     @property
     def ok(self):
         return self.status == "ok"
+
+    def exception(self) -> GranlogError:
+        """The error of a failed task, as the class it was raised with."""
+        if self.error:
+            message = self.reason.partition(": ")[2] or self.reason
+            return error_from_record(self.error, message, self.details)
+        return ExecutionError(self.reason or f"task {self.name} failed")
 
 
 @contextmanager
@@ -100,33 +116,34 @@ def run_task(task, store=None, numba_threads=1):
     -------
     TaskRecord, or (TaskRecord, xarray.Dataset or None)
     """
-    import xarray as xr
-
-    from .archive import to_netcdf
-    from .run import run
-    from .taskstore import NETCDF_LOCK, REASON_ATTR, SECONDS_ATTR, STATUS_ATTR
-
     t0 = time.perf_counter()
     ds = None
     stored_ok = True
+    error, details = "", {}
     try:
         with _numba_threads(numba_threads):
-            ds = run(task.scene, progress=False)
+            ds = run_scene(task.scene, progress=False)
         status, reason = "ok", ""
     except MODEL_FAILURES as exc:
         status, reason = "failed", f"{type(exc).__name__}: {exc}"
+        error = type(exc).__name__
+        if isinstance(exc, SolverError):
+            details = {k: v for k, v in exc.detail_dict().items() if v is not None}
     except Exception as exc:  # a bug or a resource problem: reported, never stored
         status, reason = "failed", f"error in task {task.name} ({type(exc).__name__}: {exc})"
         stored_ok = False
         log.error("task %s failed:\n%s", task.name, traceback.format_exc())
     seconds = time.perf_counter() - t0
     attrs = {} if ds is None else {k: v for k, v in ds.attrs.items() if k.startswith("solver_")}
-    rec = TaskRecord(task.name, task.member, task.chunk, status, reason, seconds, attrs=attrs)
+    rec = TaskRecord(task.name, task.member, task.chunk, status, reason, seconds, attrs=attrs,
+                     error=error, details=details)
     if store is None:
         return rec, ds
     if stored_ok:
         part = ds if ds is not None else xr.Dataset()
         part.attrs.update({STATUS_ATTR: status, REASON_ATTR: reason, SECONDS_ATTR: seconds})
+        if error:
+            part.attrs.update({ERROR_ATTR: error, DETAILS_ATTR: json.dumps(details)})
         with NETCDF_LOCK:
             to_netcdf(part, Path(store) / f"{task.name}.nc", complevel=1)
         rec.stored = True
@@ -171,8 +188,8 @@ def dask_client(client=None, scheduler=None, n_workers=None):
         return
     if not _distributed_available():
         if scheduler not in (None, "local"):
-            raise SceneError(f"scheduler = {scheduler!r}: dask.distributed is not installed "
-                             "(pip install 'granlog[distributed]')")
+            raise ExecutionError(f"scheduler = {scheduler!r}: dask.distributed is not "
+                                 "installed (pip install 'granlog[distributed]')")
         yield "threads"
         return
     from distributed import Client, LocalCluster
@@ -183,7 +200,7 @@ def dask_client(client=None, scheduler=None, n_workers=None):
         try:
             c = Client(**kw, timeout="30s")
         except OSError as exc:
-            raise SceneError(f"scheduler {scheduler!r}: cannot connect ({exc})") from None
+            raise ExecutionError(f"scheduler {scheduler!r}: cannot connect ({exc})") from None
         try:
             yield c
         finally:
@@ -216,17 +233,6 @@ def dask_client(client=None, scheduler=None, n_workers=None):
 
 
 # ---------------------------------------------------------------------- execution
-def _bar(total, initial, enabled):
-    if enabled is None:
-        enabled = sys.stderr.isatty()
-    if not enabled:
-        return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, initial=initial, desc="granlog sweep", unit="task",
-                dynamic_ncols=True)
-
-
 def execute(tasks, runner, *, store=None, progress=None, n_done=0, n_workers=None):
     """Run ``tasks`` and yield ``(record, dataset or None)`` as each finishes.
 
@@ -245,7 +251,7 @@ def execute(tasks, runner, *, store=None, progress=None, n_done=0, n_workers=Non
         Threads/processes of a local scheduler.
     """
     store = None if store is None else str(store)
-    bar = _bar(n_done + len(tasks), n_done, progress)
+    bar = task_bar(n_done + len(tasks), progress, "granlog sweep", initial=n_done)
     failed = 0
     try:
         stream = (_execute_distributed(tasks, runner, store) if not isinstance(runner, str)
