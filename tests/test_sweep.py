@@ -268,3 +268,66 @@ def test_local_cluster_two_workers_matches_serial(tmp_path):
     _same(granlog.open_archive(tmp_path / "a.nc"), serial)
     # a scene without a sweep run on a cluster is the plain run
     _same(single, granlog.run(plain, progress=False))
+
+
+# ----------------------------------------------------------------------------- errors
+UNSTABLE = dict(L=32, seeds=3, t_max=2000.0, n_times=8, gamma=3.0, D=1.6, check=False)
+
+
+def _serial_failure():
+    with pytest.raises(granlog.UnstableRunError) as info:
+        granlog.run(Scene(**UNSTABLE), progress=False)
+    return info.value
+
+
+def _same_failure(got, ref):
+    assert type(got) is type(ref)
+    assert (got.seed, got.step, got.site) == (ref.seed, ref.step, ref.site)
+    assert got.seed is not None and got.step is not None and got.site is not None
+    assert str(got) == str(ref)
+
+
+@pytest.mark.parametrize("scheduler", ["threads", "synchronous"])
+def test_task_failure_reaches_the_caller_as_the_same_error(scheduler):
+    ref = _serial_failure()
+    with pytest.raises(granlog.UnstableRunError) as info:
+        run_sweep(Scene(**UNSTABLE), scheduler=scheduler, seeds_per_task=1, progress=False)
+    _same_failure(info.value, ref)
+
+
+def test_stored_task_failure_keeps_class_and_attributes(tmp_path):
+    ref = _serial_failure()
+    with pytest.raises(granlog.UnstableRunError) as info:
+        sweep_to_archive(Scene(**UNSTABLE), tmp_path / "x.nc", scheduler="threads",
+                         seeds_per_task=1, progress=False)
+    _same_failure(info.value, ref)
+    # and again from the stored part files, on --resume
+    with pytest.raises(granlog.UnstableRunError) as info:
+        sweep_to_archive(Scene(**UNSTABLE), tmp_path / "x.nc", scheduler="threads",
+                         resume=True, progress=False)
+    _same_failure(info.value, ref)
+
+
+def test_model_errors_survive_pickling():
+    import pickle
+
+    for exc in (granlog.UnstableRunError("m", seed=3, step=7, site=2),
+                granlog.SolverFailure("f", seed=1, time=2.5)):
+        back = pickle.loads(pickle.dumps(exc))
+        assert type(back) is type(exc) and str(back) == str(exc)
+        assert back.detail_dict() == exc.detail_dict()
+    assert issubclass(granlog.UnstableRunError, granlog.SolverError)
+    assert issubclass(granlog.SceneError, (granlog.GranlogError, ValueError))
+
+
+@pytest.mark.distributed
+@requires_distributed
+def test_task_failure_on_worker_processes_keeps_class_and_attributes():
+    from distributed import Client, LocalCluster
+
+    ref = _serial_failure()
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        with pytest.raises(granlog.UnstableRunError) as info:
+            granlog.run(Scene(**UNSTABLE), client=client, progress=False)
+    _same_failure(info.value, ref)
