@@ -1,31 +1,47 @@
 """granlog benchmarks: speed and accuracy measured as ratios within one run.
 
+Installed as ``granlog_benchmarks`` (the folder ``benchmarks/`` of the repository).
 Each benchmark module exposes ``main(out_dir, quick=False) -> dict`` and writes a
 Markdown table, a JSON file and a PNG plot into ``out_dir``. ``granlog bench`` runs
-them; ``python -m benchmarks`` does the same.
+them; ``python -m granlog_benchmarks`` does the same.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import json
 import time
 from pathlib import Path
 
 __all__ = ["BENCHMARKS", "run_benchmarks"]
 
-#: benchmark name -> module (each with ``main(out_dir, quick=False)``)
+#: benchmark name -> module of this package, relative (each with ``main(out_dir, quick=False)``)
 BENCHMARKS = {
-    "map": "benchmarks.map_throughput",
-    "work-precision": "benchmarks.work_precision",
-    "sweep": "benchmarks.scaling",
+    "map": ".map_throughput",
+    "work-precision": ".work_precision",
+    "sweep": ".scaling",
 }
 
 
 def run_benchmarks(out_dir, *, quick=False, only=None):
     """Run the benchmarks (all, or those named in ``only``) and write their outputs.
 
-    Returns a dict name -> result dict (or ``{"skipped": reason}``).
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder; each benchmark writes into ``out_dir / name``, and
+        ``out_dir / "summary.json"`` collects the results.
+    quick : bool
+        Small sizes (seconds, for CI).
+    only : iterable of str, optional
+        Names of :data:`BENCHMARKS` to run (default: all).
+
+    Returns
+    -------
+    dict
+        name -> result dict of the benchmark (or ``{"skipped": reason}`` for a module
+        that is not part of this version).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -33,10 +49,11 @@ def run_benchmarks(out_dir, *, quick=False, only=None):
     for name, modname in BENCHMARKS.items():
         if only and name not in only:
             continue
+        fullname = importlib.util.resolve_name(modname, __name__)
         try:
-            mod = importlib.import_module(modname)
+            mod = importlib.import_module(fullname)
         except ModuleNotFoundError as exc:
-            if exc.name != modname:
+            if exc.name != fullname:
                 raise
             results[name] = {"skipped": "not part of this version"}
             continue

@@ -374,7 +374,7 @@ def _thread_table(variants, seeds, reps, target_s):
 _PRANGE_SCRIPT = r"""
 import json, sys
 import numba
-from benchmarks.map_throughput import _thread_table
+from granlog_benchmarks.map_throughput import _thread_table
 seeds, reps, target = json.loads(sys.argv[1])
 print(json.dumps({"rows": _thread_table([("advance_prange", "_prange")], seeds, reps, target),
                   "layer": numba.threading_layer()}))

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from validation.continuum import monotonicity, refine_initial, richardson
-from validation.knight import fit_knight_curve, knight
-from validation.meanfield import (
+from granlog_validation.continuum import monotonicity, refine_initial, richardson
+from granlog_validation.knight import fit_knight_curve, knight
+from granlog_validation.meanfield import (
     block_density_lattice,
     bulk_from_lattice,
     eq28_density,
@@ -22,8 +22,8 @@ from validation.meanfield import (
     eq30_knight,
     meanfield_density,
 )
-from validation.model import face_flux, flux_partials, jacobian, observables, rhs
-from validation.reference import solve_map_twin, solve_reference
+from granlog_validation.model import face_flux, flux_partials, jacobian, observables, rhs
+from granlog_validation.reference import solve_map_twin, solve_reference
 
 os.environ.setdefault("FIPY_SOLVERS", "scipy")
 
@@ -146,7 +146,7 @@ def test_eq28_solves_its_equation_and_eq30_is_its_leading_order():
 
 
 def test_gap_origin_needs_the_gap_to_rise_from_below():
-    from validation.compare import first_time_within, gap_origin
+    from granlog_validation.compare import first_time_within, gap_origin
 
     t = np.arange(6.0)
     assert gap_origin(t, [0.84, 0.3, 0.5, 0.79, 0.81, 0.9]) == 4.0
@@ -200,7 +200,7 @@ fipy_only = pytest.mark.fipy
 def test_fipy_one_step_is_implicit_upwind_euler():
     """One FiPy step with frozen velocities equals a hand-built implicit upwind system."""
     fp = pytest.importorskip("fipy")
-    from validation.fipy_model import LU_TOLERANCE, face_velocity
+    from granlog_validation.fipy_model import LU_TOLERANCE, face_velocity
 
     n, dz, dt = 7, 0.5, 0.3
     r0 = _profile(n, empty_top=2)
@@ -258,7 +258,7 @@ def test_fipy_reused_term_follows_coefficient_changes():
 @pytest.mark.parametrize("law", ["exponential", "fermi"])
 def test_fipy_matches_eq9_and_conserves_mass(law):
     pytest.importorskip("fipy")
-    from validation.fipy_model import solve_fipy
+    from granlog_validation.fipy_model import solve_fipy
 
     r0 = np.random.default_rng(7).uniform(0, 1, 12)
     t = np.array([0.0, 0.5, 1.0, 2.0])
@@ -273,7 +273,7 @@ def test_fipy_matches_eq9_and_conserves_mass(law):
 @fipy_only
 def test_fipy_rebuild_and_reuse_give_the_same_solution():
     pytest.importorskip("fipy")
-    from validation.fipy_model import solve_fipy
+    from granlog_validation.fipy_model import solve_fipy
 
     r0 = np.random.default_rng(8).uniform(0, 1, 10)
     t = np.array([0.0, 0.5, 1.0])
@@ -287,7 +287,7 @@ def test_fipy_rebuild_and_reuse_give_the_same_solution():
 def test_fipy_columns_are_independent():
     """Columns stacked in one mesh give what each gives alone (same steps)."""
     pytest.importorskip("fipy")
-    from validation.fipy_model import Column, solve_fipy_columns
+    from granlog_validation.fipy_model import Column, solve_fipy_columns
 
     r1 = np.random.default_rng(1).uniform(0, 1, 8)
     r2 = refine_initial(np.random.default_rng(2).uniform(0, 1, 4), 0.5)
@@ -303,7 +303,7 @@ def test_fipy_columns_are_independent():
 @fipy_only
 def test_fipy_is_first_order_in_dt():
     pytest.importorskip("fipy")
-    from validation.fipy_model import refine_schedule, solve_fipy
+    from granlog_validation.fipy_model import refine_schedule, solve_fipy
 
     r0 = np.random.default_rng(5).uniform(0, 1, 10)
     t = np.array([0.0, 0.5, 1.0, 1.5])
@@ -323,7 +323,7 @@ def test_quick_suite_passes_and_writes_its_report(tmp_path):
     pytest.importorskip("fipy")
     pytest.importorskip("matplotlib")
     xr = pytest.importorskip("xarray")
-    from validation.runner import main
+    from granlog_validation.runner import main
 
     out = tmp_path / "v"
     assert main(["--quick", "-o", str(out)]) == 0
@@ -358,7 +358,7 @@ def test_cli_exposes_validate():
 @fipy_only
 def test_fipy_on_a_finer_grid_matches_the_semi_discrete_eq6():
     pytest.importorskip("fipy")
-    from validation.fipy_model import solve_fipy
+    from granlog_validation.fipy_model import solve_fipy
 
     r0 = refine_initial(np.random.default_rng(4).uniform(0, 1, 6), 0.5)
     t = np.array([0.0, 0.5, 1.0])
@@ -373,8 +373,8 @@ def test_fipy_on_a_finer_grid_matches_the_semi_discrete_eq6():
 def test_fipy_default_control_meets_1e4_to_late_times():
     """The acceptance number on a second seed and both laws, to t = 1e4 (minutes)."""
     pytest.importorskip("fipy")
-    from validation.config import log_times
-    from validation.fipy_model import Column, solve_fipy_columns
+    from granlog_validation.config import log_times
+    from granlog_validation.fipy_model import Column, solve_fipy_columns
 
     r0 = np.random.default_rng(11).uniform(0, 1, 48)
     t = log_times(1e4, 8)
@@ -388,7 +388,7 @@ def test_fipy_default_control_meets_1e4_to_late_times():
 
 def test_failed_check_gives_nonzero_exit(monkeypatch, tmp_path):
     pytest.importorskip("fipy")
-    import validation.runner as runner
+    import granlog_validation.runner as runner
     from granlog.cli import main as granlog_main
 
     seen = {}

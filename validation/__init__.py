@@ -1,7 +1,10 @@
 """granlog's validation suite: an independent check of the model at every level.
 
-It shares no code with granlog's kernels or solvers; it calls granlog only through its
-public API (:mod:`validation.granlog_bridge`).
+Installed as ``granlog_validation`` (the folder ``validation/`` of the repository; its
+modules import one another relatively). It shares no code with granlog's kernels or
+solvers; it calls granlog only through its public API
+(:mod:`granlog_validation.granlog_bridge`), and its command-line options are those of
+``granlog validate`` (:mod:`granlog.commands.validate`).
 
 Modules
 -------
@@ -12,9 +15,9 @@ continuum       the dz -> 0 grid sequence, Richardson extrapolation, monotonicit
 meanfield       Eq. (23) with prefactor k, Eqs. (28) and (30)
 knight          fits of Eq. (1)
 study_fipy, compare, study_continuum   the three studies
-runner, report, plots                  ``python -m validation`` and its report
+runner, report, plots                  ``python -m granlog_validation`` and its report
 
-Run ``python -m validation --quick -o DIR`` or ``granlog validate``; see
+Run ``python -m granlog_validation --quick -o DIR`` or ``granlog validate``; see
 docs/validation.md.
 """
 

@@ -1,4 +1,4 @@
-"""``python -m validation [--quick] [-o DIR]``: run the validation suite."""
+"""``python -m granlog_validation [--quick] [-o DIR]``: run the validation suite."""
 
 import sys
 

@@ -11,7 +11,7 @@ The mean field and Eqs. (28)/(30) describe a block of bulk density a; they are
 started at the gap origin t0 (the first compared time at which the interface gap
 reaches 0.8, as in the paper) from a0 = B rho(t0) / (B - rho(t0)), the bulk density of
 a block with the lattice's density at t0, and mapped back with rho = B a / (B + a)
-(:mod:`validation.meanfield`). granlog's ``meanfield``/``asymptotic`` are run from the
+(:mod:`granlog_validation.meanfield`). granlog's ``meanfield``/``asymptotic`` are run from the
 lattice profile at t0 with their own a0 = B / b(t0); the suite's mean field started
 from that same a0 must agree with them.
 """

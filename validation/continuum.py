@@ -48,7 +48,7 @@ def refine_initial(rho0, dz):
 
 def grid_study(rho0, times, dzs, *, gamma=1.0, D=1.0, law="exponential", rtol=1e-10,
                atol=1e-14, method="BDF"):
-    """Tight solves (:func:`validation.reference.solve_reference`) on several grids.
+    """Tight solves (:func:`granlog_validation.reference.solve_reference`) on several grids.
 
     Parameters
     ----------
@@ -59,7 +59,7 @@ def grid_study(rho0, times, dzs, *, gamma=1.0, D=1.0, law="exponential", rtol=1e
     dzs : sequence of float
         Cell sizes, e.g. (1, 1/2, 1/4, 1/8).
     rtol, atol, method
-        Handed to :func:`~validation.reference.solve_reference` (BDF: on the finer
+        Handed to :func:`~granlog_validation.reference.solve_reference` (BDF: on the finer
         grids it is several times cheaper than Radau at the same tolerance).
 
     Returns

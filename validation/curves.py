@@ -25,7 +25,7 @@ class Curves:
         Average density B^2 / (2 H), in the lattice height convention unless
         ``convention`` says otherwise.
     H, mass, interface, gap : ndarray, shape (T,) or None
-        As in :func:`validation.model.observables` (``mass`` as a function of time,
+        As in :func:`granlog_validation.model.observables` (``mass`` as a function of time,
         so that its conservation can be checked).
     rho : ndarray, shape (T, N) or None
         Profiles, when kept.

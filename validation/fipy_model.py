@@ -218,7 +218,7 @@ def solve_fipy_columns(columns, times, *, tol=DEFAULT_TOL, growth=1.25, h_max=0.
         Build a new convection term every sweep instead of updating the coefficient
         of one term (see the module docstring).
     convention, keep_profiles
-        Passed on to :class:`~validation.curves.Curves`.
+        Passed on to :class:`~granlog_validation.curves.Curves`.
     max_steps : int
         Safety limit on accepted + rejected steps.
 

@@ -1,7 +1,7 @@
 """A tight, independent solve of Eq. (9) (and of the semi-discrete Eq. (6) for dz < 1).
 
 ``scipy.integrate.solve_ivp`` with an implicit method (Radau by default, BDF as the
-second opinion) and the exact tridiagonal Jacobian of :func:`validation.model.jacobian`
+second opinion) and the exact tridiagonal Jacobian of :func:`granlog_validation.model.jacobian`
 as a sparse matrix, at rtol = 1e-10. It shares no code with granlog's solvers and is
 the yardstick that FiPy and granlog are compared against.
 """
@@ -45,7 +45,7 @@ def solve_reference(rho0, times, *, gamma=1.0, D=1.0, law="exponential", dz=1.0,
     method : {"Radau", "BDF"}
         Implicit integrator.
     name, convention, keep_profiles
-        Passed on to :class:`~validation.curves.Curves`.
+        Passed on to :class:`~granlog_validation.curves.Curves`.
 
     Returns
     -------

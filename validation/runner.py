@@ -1,6 +1,6 @@
 """Run the validation suite and write its report; the exit code says whether it passed.
 
-``python -m validation [--quick] [-o DIR]`` and ``granlog validate [--quick] [-o DIR]``
+``python -m granlog_validation [--quick] [-o DIR]`` and ``granlog validate [--quick] [-o DIR]``
 both call :func:`main`.
 """
 
@@ -86,7 +86,7 @@ def run_suite(cfg, outdir, *, plots=True, log=print):
 
 
 def add_arguments(parser):
-    """Options of ``granlog validate`` / ``python -m validation``."""
+    """Options of ``granlog validate`` / ``python -m granlog_validation``."""
     parser.add_argument("--quick", action="store_true",
                         help="small lattice and short times (about a minute; run by the tests)")
     parser.add_argument("-o", "--output", default="validation-out", metavar="DIR",
@@ -104,7 +104,7 @@ def main(args=None):
         0 when every asserted agreement holds, 1 otherwise.
     """
     if args is None or isinstance(args, list | tuple):
-        parser = argparse.ArgumentParser(prog="python -m validation", description=HELP)
+        parser = argparse.ArgumentParser(prog="python -m granlog_validation", description=HELP)
         add_arguments(parser)
         args = parser.parse_args(args)
     cfg = QUICK if args.quick else FULL

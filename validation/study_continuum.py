@@ -24,7 +24,7 @@ def _f(x, spec=".6f"):
 def run_continuum_study(cfg):
     """Grid sequence dz = cfg.cont_dzs on a column of cfg.cont_L unit sites.
 
-    Every grid is solved tightly (:func:`validation.continuum.grid_study`); the last
+    Every grid is solved tightly (:func:`granlog_validation.continuum.grid_study`); the last
     three grids give the observed order and the Richardson estimate of density(t)
     (cell-centre heights) and of the interface (quantised and sub-cell). FiPy solves
     the grids ``cfg.cont_fipy_dzs`` (one multi-column solve) and is compared with

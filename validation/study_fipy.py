@@ -41,7 +41,7 @@ def ref_name(L, law):
 
 
 def run_fipy_study(cfg):
-    """FiPy at dz = 1 against :func:`validation.reference.solve_reference`.
+    """FiPy at dz = 1 against :func:`granlog_validation.reference.solve_reference`.
 
     For each scene (L, laws, t_max) of ``cfg.fipy_scenes`` the laws are the columns of
     one FiPy solve; the largest density difference at every output time is asserted

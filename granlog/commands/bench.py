@@ -13,7 +13,7 @@ def add_arguments(p):
 
 
 def main(args):
-    from benchmarks import BENCHMARKS, run_benchmarks
+    from granlog_benchmarks import BENCHMARKS, run_benchmarks
 
     if args.only:
         unknown = sorted(set(args.only) - set(BENCHMARKS))

@@ -16,10 +16,10 @@ HELP = "run the validation suite (FiPy, tight Eq. (9), continuum limit, mean fie
 def add_arguments(parser):
     """``--quick``, ``-o/--output DIR`` (default ``validation-out``), ``--no-plots``.
 
-    The options are the runner's own (``validation.runner.add_arguments``, light to
-    import), so ``granlog validate`` and ``python -m validation`` cannot drift apart.
+    The options are the runner's own (``granlog_validation.runner.add_arguments``, light to
+    import), so ``granlog validate`` and ``python -m granlog_validation`` cannot drift apart.
     """
-    from validation.runner import add_arguments as runner_arguments  # noqa: PLC0415
+    from granlog_validation.runner import add_arguments as runner_arguments  # noqa: PLC0415
 
     runner_arguments(parser)
 
@@ -30,7 +30,7 @@ def main(args):
 
     os.environ.setdefault("FIPY_SOLVERS", "scipy")
     try:
-        from validation.runner import main as run_main  # noqa: PLC0415
+        from granlog_validation.runner import main as run_main  # noqa: PLC0415
     except ImportError as exc:  # the validation package ships with the source tree
         print(f"granlog validate: the validation package is not importable ({exc})")
         return 2
