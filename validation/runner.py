@@ -1,7 +1,8 @@
 """Run the validation suite and write its report; the exit code says whether it passed.
 
-``python -m granlog_validation [--quick] [-o DIR]`` and ``granlog validate [--quick] [-o DIR]``
-both call :func:`main`.
+``python -m granlog_validation [--quick] [-o DIR]`` and ``granlog validate [--quick]
+[-o DIR]`` both call :func:`main`; the options are those of
+:func:`granlog.commands.validate.add_arguments` (defined once, there).
 """
 
 from __future__ import annotations
@@ -12,6 +13,10 @@ import time as _time
 from pathlib import Path
 
 import numpy as np
+
+# the options are defined once, by the command (building its parser imports nothing of
+# this package): ``granlog validate`` and ``python -m granlog_validation`` cannot drift apart
+from granlog.commands.validate import add_arguments
 
 from .config import FULL, QUICK
 from .results import Check, Section, Table
@@ -83,16 +88,6 @@ def run_suite(cfg, outdir, *, plots=True, log=print):
     log(f"validation ({cfg.name}): {'PASSED' if ok else 'FAILED'} in {elapsed:.0f} s; "
         f"report {outdir / 'report.md'}")
     return sections, ok
-
-
-def add_arguments(parser):
-    """Options of ``granlog validate`` / ``python -m granlog_validation``."""
-    parser.add_argument("--quick", action="store_true",
-                        help="small lattice and short times (about a minute; run by the tests)")
-    parser.add_argument("-o", "--output", default="validation-out", metavar="DIR",
-                        help="directory for report.md, the PNG figures and curves.nc "
-                             "(default: validation-out)")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
 
 def main(args=None):

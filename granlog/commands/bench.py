@@ -1,25 +1,78 @@
-"""``granlog bench [--quick] [--only NAME] -o DIR``: the benchmarks of ``benchmarks/``."""
+"""``granlog bench [--quick] [--only NAME] -o DIR``: the benchmarks (``granlog_benchmarks``).
+
+Building the parser imports nothing of the benchmarks: :func:`main` imports them and
+matplotlib, so a missing or broken benchmark package stops only this command, with one
+line on stderr that names the extras to install. ``python -m granlog_benchmarks`` runs
+this command (:func:`run_cli`).
+"""
 
 from __future__ import annotations
 
+import sys
+
+from .._validate import SceneError
+from ..cli import main as cli_main
+
+__all__ = ["HELP", "INSTALL_HINT", "add_arguments", "main", "run_cli"]
+
 HELP = "run the speed and work-precision benchmarks and write tables and plots"
+
+#: What to install when the benchmarks or matplotlib cannot be imported.
+INSTALL_HINT = "pip install 'granlog[plot,distributed]'"
 
 
 def add_arguments(p):
+    """Add ``-o/--output DIR`` (default ``bench-out``), ``--quick`` and ``--only NAME``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The ``granlog bench`` sub-parser.
+    """
     p.add_argument("-o", "--output", default="bench-out", help="output folder")
     p.add_argument("--quick", action="store_true", help="small sizes (seconds, for CI)")
     p.add_argument("--only", action="append", default=None, metavar="NAME",
                    help="run only this benchmark (map, work-precision, sweep); repeatable")
 
 
-def main(args):
-    from granlog_benchmarks import BENCHMARKS, run_benchmarks
+def _unavailable(what, exc):
+    """Print one line on stderr (what is missing, why, what to install); return 2."""
+    reason = " ".join(f"{type(exc).__name__}: {exc}".split())
+    print(f"granlog bench: {what} ({reason}); install the extras: {INSTALL_HINT}",
+          file=sys.stderr)
+    return 2
 
+
+def main(args):
+    """Run the benchmarks and print one status line per benchmark.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options of :func:`add_arguments`.
+
+    Returns
+    -------
+    int
+        0 when the benchmarks ran, 2 when they or matplotlib cannot be imported (one
+        line on stderr).
+
+    Raises
+    ------
+    SceneError
+        When ``--only`` names an unknown benchmark.
+    """
+    try:  # optional: imported here, never by the parser
+        from granlog_benchmarks import BENCHMARKS, run_benchmarks  # noqa: PLC0415
+    except Exception as exc:  # noqa: BLE001 (missing or broken: stop this command only)
+        return _unavailable("the benchmarks are not importable", exc)
+    try:
+        import matplotlib  # noqa: F401, PLC0415 (every benchmark draws its plot)
+    except Exception as exc:  # noqa: BLE001
+        return _unavailable("matplotlib is not importable", exc)
     if args.only:
         unknown = sorted(set(args.only) - set(BENCHMARKS))
         if unknown:
-            from .._validate import SceneError
-
             raise SceneError(f"--only {', '.join(unknown)}: known benchmarks are "
                              f"{', '.join(BENCHMARKS)}")
     results = run_benchmarks(args.output, quick=args.quick, only=args.only)
@@ -31,6 +84,5 @@ def main(args):
 
 
 def run_cli(argv=None):
-    from ..cli import main as cli_main
-
+    """``granlog bench`` with the arguments ``argv`` (list of str); returns the exit code."""
     return cli_main(["bench", *(argv or [])])

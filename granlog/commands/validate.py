@@ -1,43 +1,80 @@
-"""``granlog validate [--quick] [-o DIR]``: the validation suite of ``validation/``.
+"""``granlog validate [--quick] [-o DIR]``: the validation suite (``granlog_validation``).
 
 Runs the independent FiPy solve of Eq. (6), the tight scipy solve of Eq. (9), the
 continuum-limit study and the mean-field / Eq. (30) comparisons, writes
 ``DIR/report.md`` with tables, PNG figures and ``DIR/curves.nc``, and returns 1 when an
-asserted agreement fails (see docs/validation.md). Imports stay inside :func:`main`.
+asserted agreement fails (see docs/validation.md).
+
+The options are defined here, once; ``python -m granlog_validation`` takes them from
+this module. Building the parser imports nothing of the suite: :func:`main` imports it
+and its extras (FiPy, matplotlib), so a missing or broken suite stops only this command,
+with one line on stderr that names the extra to install.
 """
 
 from __future__ import annotations
 
-__all__ = ["HELP", "add_arguments", "main"]
+import os
+import sys
+
+__all__ = ["HELP", "INSTALL_HINT", "add_arguments", "main"]
 
 HELP = "run the validation suite (FiPy, tight Eq. (9), continuum limit, mean field) -> report"
 
+#: What to install when the suite or one of its extras cannot be imported.
+INSTALL_HINT = "pip install 'granlog[validation]'"
+
 
 def add_arguments(parser):
-    """``--quick``, ``-o/--output DIR`` (default ``validation-out``), ``--no-plots``.
+    """Add ``--quick``, ``-o/--output DIR`` (default ``validation-out``), ``--no-plots``.
 
-    The options are the runner's own (``granlog_validation.runner.add_arguments``, light to
-    import), so ``granlog validate`` and ``python -m granlog_validation`` cannot drift apart.
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The ``granlog validate`` sub-parser, or the parser of
+        ``python -m granlog_validation``.
     """
-    from granlog_validation.runner import add_arguments as runner_arguments  # noqa: PLC0415
+    parser.add_argument("--quick", action="store_true",
+                        help="small lattice and short times (about a minute; run by the tests)")
+    parser.add_argument("-o", "--output", default="validation-out", metavar="DIR",
+                        help="directory for report.md, the PNG figures and curves.nc "
+                             "(default: validation-out)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
-    runner_arguments(parser)
+
+def _unavailable(what, exc):
+    """Print one line on stderr (what is missing, why, what to install); return 2."""
+    reason = " ".join(f"{type(exc).__name__}: {exc}".split())
+    print(f"granlog validate: {what} ({reason}); install the extra: {INSTALL_HINT}",
+          file=sys.stderr)
+    return 2
 
 
 def main(args):
-    """Run the suite; 0 when every asserted agreement holds, 1 otherwise."""
-    import os  # noqa: PLC0415
+    """Run the suite.
 
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options of :func:`add_arguments`.
+
+    Returns
+    -------
+    int
+        0 when every asserted agreement holds, 1 when one fails, 2 when the suite or
+        one of its extras cannot be imported (one line on stderr).
+    """
     os.environ.setdefault("FIPY_SOLVERS", "scipy")
-    try:
+    try:  # the suite and its extras are optional: imported here, never by the parser
         from granlog_validation.runner import main as run_main  # noqa: PLC0415
-    except ImportError as exc:  # the validation package ships with the source tree
-        print(f"granlog validate: the validation package is not importable ({exc})")
-        return 2
+    except Exception as exc:  # noqa: BLE001 (missing or broken: stop this command only)
+        return _unavailable("the validation suite is not importable", exc)
     try:
         import fipy  # noqa: F401, PLC0415
-    except ImportError:
-        print("granlog validate: FiPy is missing; install the extra: pip install "
-              "'granlog[validation]'")
-        return 2
+    except Exception as exc:  # noqa: BLE001
+        return _unavailable("FiPy is not importable", exc)
+    if not getattr(args, "no_plots", False):
+        try:
+            import matplotlib  # noqa: F401, PLC0415
+        except Exception as exc:  # noqa: BLE001
+            return _unavailable("matplotlib is not importable (or pass --no-plots)", exc)
     return run_main(args)
