@@ -240,13 +240,8 @@ def solve_fipy_columns(columns, times, *, tol=DEFAULT_TOL, growth=1.25, h_max=0.
     times = np.asarray(times, dtype=np.float64)
     if np.any(np.diff(times) <= 0) or times[0] < 0:
         raise ValueError("times must be non-negative and strictly increasing")
-    cols = list(columns)
-    sizes = [c.rho0.size for c in cols]
-    edges = np.concatenate([[0], np.cumsum(sizes)])
-    n = int(edges[-1])
-    dx = np.concatenate([np.full(c.rho0.size, float(c.dz)) for c in cols])
-    rho0 = np.concatenate([np.asarray(c.rho0, dtype=np.float64) for c in cols])
-    tau = min(c.dz / c.D for c in cols)
+    lay = _Layout(columns)
+    n, rho0, tau = lay.n, lay.rho0, lay.tau
     dt_next = 1e-3 * tau if dt0 is None else float(dt0)
     sweep_tol = SWEEP_TOL if sweep_tol is None else float(sweep_tol)
     replay = None
@@ -255,66 +250,8 @@ def solve_fipy_columns(columns, times, *, tol=DEFAULT_TOL, growth=1.25, h_max=0.
         missing = np.setdiff1d(times[times > 0], replay)
         if missing.size:
             raise ValueError(f"schedule misses output times {missing[:5]}")
-    mesh = fp.Grid1D(nx=n, dx=float(dx[0])) if np.all(dx == dx[0]) else fp.Grid1D(dx=dx)
-    rho = fp.CellVariable(mesh=mesh, value=rho0.copy(), hasOld=True, name="rho")
-    vel = fp.FaceVariable(mesh=mesh, rank=1, value=0.0)
-    solver = fp.LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=10)
-
-    def velocities(state):
-        # faces of column k are edges[k] .. edges[k+1]; the shared faces keep v = 0
-        v = np.zeros(n + 1)
-        for c, a, b in zip(cols, edges[:-1], edges[1:], strict=True):
-            v[a:b + 1] += face_velocity(state[a:b], gamma=c.gamma, D=c.D, law=c.law)
-        return v
-
-    def make_eq():
-        return fp.TransientTerm(var=rho) + fp.UpwindConvectionTerm(coeff=vel, var=rho) == 0
-
-    eq = make_eq()
-    counters = {"sweeps": 0}
-    z_cell = np.concatenate([(np.arange(1, c.rho0.size + 1) - 0.5) * c.dz for c in cols])
-
-    def weights(state):
-        # d rho_bar / d rho_i = rho_bar z_i dz / H per column (rho_bar = B^2 / (2H)),
-        # so that ``tol`` is an error of the density the suite compares
-        w = np.empty(n)
-        for a, b in zip(edges[:-1], edges[1:], strict=True):
-            seg, dzs = state[a:b], dx[a:b]
-            mass = float(seg @ dzs)
-            H = float(seg @ (z_cell[a:b] * dzs))
-            w[a:b] = (mass * mass / (2.0 * H * H)) * z_cell[a:b] * dzs if H > 0 else 1.0
-        return w
-
-    def residual(new, old, dt):
-        v = velocities(new)
-        phi = np.zeros(n + 1)
-        phi[1:-1] = v[1:-1] * new[1:]  # upwind: the cell above each interior face
-        return float(np.max(np.abs(new - old + (dt / dx) * np.diff(phi))))
-
-    def implicit_step(start, guess, dt):
-        """Sweeps of one implicit Euler step; returns (state, converged, residual)."""
-        nonlocal eq
-        rho.setValue(start)
-        rho.updateOld()
-        current = np.array(guess)
-        rho.setValue(current)
-        res = residual(current, start, dt)
-        for _ in range(max_sweeps):
-            if res <= sweep_tol:
-                break
-            vel.setValue(velocities(current)[None, :])
-            if rebuild:
-                eq = make_eq()
-            eq.sweep(var=rho, dt=dt, solver=solver)
-            counters["sweeps"] += 1
-            current = np.array(rho.value)
-            if not np.all(np.isfinite(current)):
-                res = np.inf
-                break
-            res = residual(current, start, dt)
-        ok = bool(res <= sweep_tol and current.min() >= -bound_tol
-                  and current.max() <= 1.0 + bound_tol)
-        return current, ok, res
+    step = _ImplicitEuler(fp, lay, rebuild=rebuild, sweep_tol=sweep_tol,
+                          max_sweeps=max_sweeps, bound_tol=bound_tol)
 
     out = np.empty((times.size, n))
     k_out = 0
@@ -344,10 +281,10 @@ def solve_fipy_columns(columns, times, *, tol=DEFAULT_TOL, growth=1.25, h_max=0.
             pred = state
         else:
             pred = state + (dt / dt_prev) * (state - prev_state)
-        new, ok, res = implicit_step(state, np.clip(pred, 0.0, 1.0), dt)
+        new, ok, res = step(state, np.clip(pred, 0.0, 1.0), dt)
         lte = 0.0
         if ok and prev_state is not None:
-            lte = dt / (2.0 * dt + dt_prev) * float(np.max(weights(new) * np.abs(new - pred)))
+            lte = dt / (2.0 * dt + dt_prev) * float(np.max(lay.weights(new) * np.abs(new - pred)))
         if replay is None and ok and lte > tol:
             ok = False
         if not ok:
@@ -377,16 +314,127 @@ def solve_fipy_columns(columns, times, *, tol=DEFAULT_TOL, growth=1.25, h_max=0.
         while k_out < times.size and times[k_out] <= t:
             out[k_out] = new
             k_out += 1
-    info = {"steps": steps, "sweeps": counters["sweeps"], "rejected": rejected, "tol": tol,
+    info = {"steps": steps, "sweeps": step.sweeps, "rejected": rejected, "tol": tol,
             "growth": growth, "h_max": h_max, "replayed": replay is not None,
             "sweep_tol": sweep_tol, "worst_residual": worst_res, "worst_lte": worst_lte,
-            "min_rho": lo, "max_rho": hi, "rebuild": rebuild, "columns": len(cols),
+            "min_rho": lo, "max_rho": hi, "rebuild": rebuild, "columns": len(lay.cols),
             "cells": n, "seconds": _time.perf_counter() - t_start,
             "schedule": np.array(ends)}
-    result = []
-    for c, a, b in zip(cols, edges[:-1], edges[1:], strict=True):
-        label = c.name or f"fipy dz={c.dz:g}"
-        result.append(Curves.from_profiles(label, times, out[:, a:b], dz=c.dz,
-                                           convention=convention, keep=keep_profiles,
-                                           info=dict(info)))
-    return result
+    return lay.curves(times, out, convention=convention, keep=keep_profiles, info=info)
+
+
+class _Layout:
+    """Columns laid end to end on one mesh: their cells, faces and the shared operators.
+
+    Parameters
+    ----------
+    columns : iterable of Column
+    """
+
+    def __init__(self, columns):
+        self.cols = cols = list(columns)
+        sizes = [c.rho0.size for c in cols]
+        self.edges = np.concatenate([[0], np.cumsum(sizes)])
+        self.n = int(self.edges[-1])
+        self.dx = np.concatenate([np.full(c.rho0.size, float(c.dz)) for c in cols])
+        self.rho0 = np.concatenate([np.asarray(c.rho0, dtype=np.float64) for c in cols])
+        self.tau = min(c.dz / c.D for c in cols)
+        self.z_cell = np.concatenate([(np.arange(1, c.rho0.size + 1) - 0.5) * c.dz
+                                      for c in cols])
+
+    def _spans(self):
+        return zip(self.edges[:-1], self.edges[1:], strict=True)
+
+    def velocities(self, state):
+        """Face velocities of every column (the faces between columns keep v = 0)."""
+        # faces of column k are edges[k] .. edges[k+1]
+        v = np.zeros(self.n + 1)
+        for c, (a, b) in zip(self.cols, self._spans(), strict=True):
+            v[a:b + 1] += face_velocity(state[a:b], gamma=c.gamma, D=c.D, law=c.law)
+        return v
+
+    def weights(self, state):
+        """|d rho_bar / d rho_i| = rho_bar z_i dz / H per column (rho_bar = B^2 / (2H)).
+
+        So that ``tol`` is an error of the density the suite compares.
+        """
+        w = np.empty(self.n)
+        for a, b in self._spans():
+            seg, dzs = state[a:b], self.dx[a:b]
+            mass = float(seg @ dzs)
+            H = float(seg @ (self.z_cell[a:b] * dzs))
+            w[a:b] = (mass * mass / (2.0 * H * H)) * self.z_cell[a:b] * dzs if H > 0 else 1.0
+        return w
+
+    def residual(self, new, old, dt):
+        """max_i |new_i - old_i + (dt/dz)(Phi_top - Phi_bottom)| at the iterate ``new``."""
+        v = self.velocities(new)
+        phi = np.zeros(self.n + 1)
+        phi[1:-1] = v[1:-1] * new[1:]  # upwind: the cell above each interior face
+        return float(np.max(np.abs(new - old + (dt / self.dx) * np.diff(phi))))
+
+    def curves(self, times, out, *, convention, keep, info):
+        """One :class:`Curves` per column from the states ``out`` (times x cells)."""
+        result = []
+        for c, (a, b) in zip(self.cols, self._spans(), strict=True):
+            label = c.name or f"fipy dz={c.dz:g}"
+            result.append(Curves.from_profiles(label, times, out[:, a:b], dz=c.dz,
+                                               convention=convention, keep=keep,
+                                               info=dict(info)))
+        return result
+
+
+class _ImplicitEuler:
+    """The FiPy objects of a solve and one implicit Euler step made of Picard sweeps.
+
+    Parameters
+    ----------
+    fp : module
+        ``fipy``.
+    lay : _Layout
+    rebuild, sweep_tol, max_sweeps, bound_tol
+        As in :func:`solve_fipy_columns`.
+    """
+
+    def __init__(self, fp, lay, *, rebuild, sweep_tol, max_sweeps, bound_tol):
+        self.fp, self.lay = fp, lay
+        self.rebuild, self.sweep_tol = rebuild, sweep_tol
+        self.max_sweeps, self.bound_tol = max_sweeps, bound_tol
+        dx = lay.dx
+        mesh = (fp.Grid1D(nx=lay.n, dx=float(dx[0])) if np.all(dx == dx[0])
+                else fp.Grid1D(dx=dx))
+        self.rho = fp.CellVariable(mesh=mesh, value=lay.rho0.copy(), hasOld=True, name="rho")
+        self.vel = fp.FaceVariable(mesh=mesh, rank=1, value=0.0)
+        self.solver = fp.LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=10)
+        self.eq = self._make_eq()
+        self.sweeps = 0
+
+    def _make_eq(self):
+        fp = self.fp
+        return (fp.TransientTerm(var=self.rho)
+                + fp.UpwindConvectionTerm(coeff=self.vel, var=self.rho) == 0)
+
+    def __call__(self, start, guess, dt):
+        """Sweeps of one step from ``start``; returns (state, converged, residual)."""
+        lay, rho = self.lay, self.rho
+        rho.setValue(start)
+        rho.updateOld()
+        current = np.array(guess)
+        rho.setValue(current)
+        res = lay.residual(current, start, dt)
+        for _ in range(self.max_sweeps):
+            if res <= self.sweep_tol:
+                break
+            self.vel.setValue(lay.velocities(current)[None, :])
+            if self.rebuild:
+                self.eq = self._make_eq()
+            self.eq.sweep(var=rho, dt=dt, solver=self.solver)
+            self.sweeps += 1
+            current = np.array(rho.value)
+            if not np.all(np.isfinite(current)):
+                res = np.inf
+                break
+            res = lay.residual(current, start, dt)
+        ok = bool(res <= self.sweep_tol and current.min() >= -self.bound_tol
+                  and current.max() <= 1.0 + self.bound_tol)
+        return current, ok, res
