@@ -30,7 +30,7 @@ __all__ = ["LAYERS", "module_graph", "check_layers", "main"]
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("granlog._version", "granlog.errors", "granlog._checks", "granlog.progress"),
     ("granlog.mobility", "granlog.observables", "granlog.initial"),
-    ("granlog.fields", "granlog.grid", "granlog.scene"),
+    ("granlog.fields", "granlog.grid", "granlog.scenes", "granlog.scene"),
     ("granlog.kernels",),
     ("granlog.solvers",),
     ("granlog.dataset", "granlog.archive", "granlog.outputs"),
