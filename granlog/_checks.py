@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -11,19 +13,22 @@ from .errors import SceneError
 
 __all__ = ["check_int", "check_real", "check_choice", "check_bool"]
 
+_T = TypeVar("_T")
 
-def _fmt(value):
+
+def _fmt(value: Any) -> str:
     return repr(value)
 
 
-def check_bool(name, value):
+def check_bool(name: str, value: Any) -> bool:
     """Return ``value`` as bool; only true/false (Python or NumPy booleans) are accepted."""
     if isinstance(value, bool | np.bool_):
         return bool(value)
     raise SceneError(f"{name} = {_fmt(value)} is not a boolean (expected true or false)")
 
 
-def check_int(name, value, *, lo=None, hi=None):
+def check_int(name: str, value: Any, *, lo: float | None = None,
+              hi: float | None = None) -> int:
     """Return ``value`` as int, raising :class:`SceneError` unless lo <= value <= hi."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         if isinstance(value, float) and value.is_integer():
@@ -36,7 +41,8 @@ def check_int(name, value, *, lo=None, hi=None):
     return value
 
 
-def check_real(name, value, *, lo=None, hi=None, lo_open=False, hi_open=False):
+def check_real(name: str, value: Any, *, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = False, hi_open: bool = False) -> float:
     """Return ``value`` as a finite float inside the range, else raise :class:`SceneError`."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise SceneError(f"{name} = {_fmt(value)} is not a real number")
@@ -54,7 +60,7 @@ def check_real(name, value, *, lo=None, hi=None, lo_open=False, hi_open=False):
     return value
 
 
-def check_choice(name, value, choices):
+def check_choice(name: str, value: Any, choices: Sequence[_T]) -> _T:
     """Return the entry of ``choices`` equal to ``value`` (same type), else raise SceneError."""
     if not isinstance(value, np.ndarray):
         for c in choices:
@@ -66,22 +72,24 @@ def check_choice(name, value, choices):
     raise SceneError(f"{name} = {_fmt(value)} is not one of {', '.join(map(repr, choices))}")
 
 
-def _num(x):
+def _num(x: float) -> str:
     """repr of a bound, but 1e+15 rather than 1000000000000000.0."""
     if isinstance(x, float) and x != 0 and not 1e-4 <= abs(x) < 1e6:
         return f"{x:g}"
     return repr(x)
 
 
-def _range(lo, hi, lo_open=False, hi_open=False):
+def _range(lo: float | None, hi: float | None, lo_open: bool = False,
+           hi_open: bool = False) -> str:
     left = "(" if lo_open else "["
     right = ")" if hi_open else "]"
-    lo = None if lo is None else _num(lo)
-    hi = None if hi is None else _num(hi)
-    if lo is None and hi is None:
+    lo_text = None if lo is None else _num(lo)
+    hi_text = None if hi is None else _num(hi)
+    if lo_text is None and hi_text is None:
         return "any value"
-    if hi is None:
-        return f"{'>' if lo_open else '>='} {lo}"
-    if lo is None:
-        return f"{'<' if hi_open else '<='} {hi}"
-    return f"{left}{lo}, {hi}{right}"
+    if hi_text is None:
+        return f"{'>' if lo_open else '>='} {lo_text}"
+    if lo_text is None:
+        return f"{'<' if hi_open else '<='} {hi_text}"
+    return f"{left}{lo_text}, {hi_text}{right}"
+
