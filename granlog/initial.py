@@ -8,17 +8,40 @@ one of shape (n_seeds, L) seed by seed.
 
 from __future__ import annotations
 
+from typing import Any, Protocol
+
 import numpy as np
+import numpy.typing as npt
 
 __all__ = ["initial_profiles", "uniform_profile"]
 
 
-def uniform_profile(seed, L, low, high):
+class SceneLike(Protocol):
+    """What :func:`initial_profiles` reads of a :class:`~granlog.Scene` (a higher layer)."""
+
+    @property
+    def seed_list(self) -> list[int]: ...
+
+    @property
+    def initial(self) -> Any: ...
+
+    @property
+    def L(self) -> int: ...
+
+    @property
+    def low(self) -> float: ...
+
+    @property
+    def high(self) -> float: ...
+
+
+def uniform_profile(seed: int, L: int, low: float, high: float) -> npt.NDArray[np.float64]:
     """The uniform random start of one seed: ``default_rng(seed).uniform(low, high, L)``."""
     return np.random.default_rng(seed).uniform(low, high, L)
 
 
-def initial_profiles(scene):
+def initial_profiles(scene: SceneLike) -> npt.NDArray[np.float64]:
+
     """Initial profiles, shape (n_seeds, L), float64, C-contiguous."""
     seeds = scene.seed_list
     if isinstance(scene.initial, str):  # "uniform" (validated by Scene)

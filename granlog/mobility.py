@@ -20,6 +20,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = [
     "MOBILITIES",
@@ -32,7 +33,8 @@ __all__ = [
 MOBILITIES = ("exponential", "fermi")
 
 
-def mobility(alpha, gamma, law="exponential"):
+def mobility(alpha: npt.ArrayLike, gamma: float,
+             law: str = "exponential") -> npt.NDArray[np.float64]:
     """Mobility m(alpha) = |v| / D.
 
     Parameters
@@ -57,7 +59,7 @@ def mobility(alpha, gamma, law="exponential"):
     raise ValueError(f"mobility = {law!r} is not one of {', '.join(map(repr, MOBILITIES))}")
 
 
-def flux(rho, gamma, law="exponential"):
+def flux(rho: npt.ArrayLike, gamma: float, law: str = "exponential") -> npt.NDArray[np.float64]:
     """Face fluxes F(z), z = 1..L+1, of the lattice model with its two walls.
 
     Parameters
@@ -88,7 +90,7 @@ def flux(rho, gamma, law="exponential"):
 
 
 @lru_cache(maxsize=256)
-def _sup_k_m(gamma, law):
+def _sup_k_m(gamma: float, law: str) -> float:
     # M(gamma) = sup_{k >= 0} k m(k): the largest inflow into a site, in units of its void.
     if law == "exponential":
         return gamma / math.e
@@ -103,12 +105,13 @@ def _sup_k_m(gamma, law):
     return -res.fun
 
 
-def _sup_m(gamma, law):
+def _sup_m(gamma: float, law: str) -> float:
     # sup_k m(k): both laws decrease in alpha, so the maximum is m(0)
     return 1.0 if law == "exponential" else 1.0 / (1.0 + math.exp(-1.0 / gamma))
 
 
-def stability_bound(gamma, law="exponential"):
+def stability_bound(gamma: float, law: str = "exponential") -> float:
+
     """Largest D for which the map Eq. (10) provably keeps 0 <= rho <= 1.
 
     The outflow of a site is at most D rho(z) m(0) (m decreases in alpha), and the

@@ -7,23 +7,24 @@ functions are the reference and serve the other solvers at their output times.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = ["mass", "center_of_mass", "mean_density", "interface", "gap"]
 
 
-def mass(rho):
+def mass(rho: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """B = sum_z rho(z), the conserved mass (last axis is z)."""
     return np.sum(rho, axis=-1)
 
 
-def center_of_mass(rho):
+def center_of_mass(rho: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """H = sum_{z=1}^{L} z rho(z) (Section III)."""
     rho = np.asarray(rho, dtype=np.float64)
     z = np.arange(1, rho.shape[-1] + 1, dtype=np.float64)
     return rho @ z
 
 
-def mean_density(B, H):
+def mean_density(B: npt.ArrayLike, H: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Average density rho_bar = B^2 / (2 H), the paper's normalisation (Eq. (12)).
 
     A step profile of height B has H = B^2/2 in the continuum (B(B+1)/2 on the lattice),
@@ -34,7 +35,7 @@ def mean_density(B, H):
     return B * (B / (2.0 * np.asarray(H, dtype=np.float64)))
 
 
-def interface(rho, threshold=1e-6):
+def interface(rho: npt.ArrayLike, threshold: float = 1e-6) -> npt.NDArray[np.int64]:
     """Interface b: the top-most site z with rho(z) > threshold (0 if there is none)."""
     rho = np.asarray(rho)
     occ = rho > threshold
@@ -43,7 +44,8 @@ def interface(rho, threshold=1e-6):
     return np.where(occ.any(axis=-1), last, 0).astype(np.int64)
 
 
-def gap(rho, b):
+def gap(rho: npt.ArrayLike, b: npt.ArrayLike) -> npt.NDArray[np.float64]:
+
     """Density jump at the interface: rho(b) - rho(b + 1), with rho(L+1) = 0 (0 if b = 0)."""
     rho = np.asarray(rho, dtype=np.float64)
     L = rho.shape[-1]
