@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, Self
 
 import numpy as np
+import numpy.typing as npt
 import tomli_w
 
 from ._checks import check_int
@@ -44,7 +46,7 @@ __all__ = [
 ]
 
 
-def log_times(t_max, n_times, *, integer=True):
+def log_times(t_max: float, n_times: int, *, integer: bool = True) -> npt.NDArray[np.float64]:
     """Default output times: 0, then ``n_times`` log-spaced times from 1 to ``t_max``.
 
     With ``integer=True`` (the map counts whole steps) the times are rounded to
@@ -154,7 +156,7 @@ class Scene:
     target_error: float = 1e-6
     start_from: Any = None
     name: str = ""
-    sweep: dict = field(default_factory=dict)
+    sweep: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self._validate()
@@ -242,7 +244,7 @@ class Scene:
             return
         base = {f.name: getattr(self, f.name) for f in fields(self)}
         base["sweep"] = {}
-        members = []
+        members: list[Member] = []
         for point in grid_points(lists):
             reason = ""
             try:
@@ -260,9 +262,9 @@ class Scene:
                 member = None
             members.append(Member(point.index, point.position, point.values, member, reason))
         # the coordinates as the scene normalises them (floats for gamma, ...)
-        coords = {}
+        coords: dict[str, list[Any]] = {}
         for d, raw in lists.items():
-            vals = []
+            vals: list[Any] = []
             for v in raw:
                 try:
                     vals.append(getattr(Scene(**{**base, d: v, "check": False}), d))
@@ -293,7 +295,7 @@ class Scene:
         """The swept fields, in table order (empty without a sweep)."""
         return tuple(self.sweep)
 
-    def _check_seeds(self):
+    def _check_seeds(self) -> None:
         s = self.seeds
         if isinstance(s, bool):
             raise SceneError(f"seeds = {s!r} is neither a count nor a list of integers")
@@ -310,7 +312,7 @@ class Scene:
             return
         raise SceneError(f"seeds = {s!r} is neither a count nor a list of integers")
 
-    def _check_initial(self):
+    def _check_initial(self) -> None:
         init = self.initial
         if isinstance(init, str):
             if init != "uniform":
@@ -362,7 +364,7 @@ class Scene:
             )
         self._set("initial", arr)
 
-    def _check_size(self):
+    def _check_size(self) -> None:
         """Refuse scenes whose arrays cannot fit (before any work, not after a run)."""
         n, L = self.n_seeds, self.L
         if n * L > VALUES_LIMIT:
@@ -379,7 +381,7 @@ class Scene:
                     f"({VALUES_LIMIT * 8 / 2**30:g} GiB); use fewer output times or seeds"
                 )
 
-    def _check_times(self):
+    def _check_times(self) -> None:
         try:
             t = np.array(self.times, dtype=np.float64).ravel()
         except (TypeError, ValueError):
@@ -396,31 +398,31 @@ class Scene:
 
     # ------------------------------------------------------------------ derived
     @property
-    def seed_list(self):
+    def seed_list(self) -> list[int]:
         """The seeds as a list of ints."""
         return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
 
     @property
-    def n_seeds(self):
+    def n_seeds(self) -> int:
         return self.seeds if isinstance(self.seeds, int) else len(self.seeds)
 
-    def output_times(self):
+    def output_times(self) -> npt.NDArray[np.float64]:
         """Output times (float64), relative to the origin."""
         if self.times is not None:
             return np.asarray(self.times, dtype=np.float64)
         return log_times(self.t_max, self.n_times, integer=self.solver == "map")
 
-    def times_list(self):
+    def times_list(self) -> list[float] | None:
         return None if self.times is None else [float(v) for v in np.ravel(self.times)]
 
-    def replace(self, **changes):
+    def replace(self, **changes: Any) -> Scene:
         """A new scene with some fields changed (validated again)."""
         d = self.to_dict()
         d.update(changes)
         return Scene(**d)
 
     # ------------------------------------------------------------------ I/O
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict of every field (arrays as nested lists, None kept)."""
         out = {}
         for f in fields(self):
@@ -432,7 +434,7 @@ class Scene:
             out[f.name] = v
         return out
 
-    def to_toml(self, path=None):
+    def to_toml(self, path: str | os.PathLike[str] | None = None) -> str:
         """TOML text of the scene (fields that are None are left out); write it if ``path``."""
         d = {k: v for k, v in self.to_dict().items() if v is not None}
         sweep = d.pop("sweep", {})
@@ -444,7 +446,7 @@ class Scene:
         return text
 
     @classmethod
-    def from_toml(cls, source):
+    def from_toml(cls, source: str | Path) -> Self:
         """Read a scene from a TOML file path or TOML text.
 
         Raises
@@ -482,7 +484,7 @@ class Scene:
         return cls.from_dict(data, label=label)
 
     @classmethod
-    def from_dict(cls, data, *, label="<dict>"):
+    def from_dict(cls, data: dict[str, Any], *, label: str = "<dict>") -> Self:
         """Make a scene from a plain dict (as read from TOML); errors name ``label``.
 
         Raises
@@ -506,19 +508,20 @@ class Scene:
         except SceneError as exc:
             raise SceneError(f"scene {label}: {exc}") from None
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         if not isinstance(other, Scene):
             return NotImplemented
         a, b = self.to_dict(), other.to_dict()
         return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
 
-    __hash__ = None
+    # unhashable (a scene holds arrays and dicts); typeshed's form for an unhashable class
+    __hash__: ClassVar[None] = None  # type: ignore[assignment]
 
-    def copy(self):
+    def copy(self) -> Scene:
         return dataclasses.replace(self)
 
 
-def _looks_like_path(source):
+def _looks_like_path(source: str) -> bool:
     """A one-line string that names a file (exists, or ends in .toml, or has no '=')."""
     if "\n" in source:
         return False
@@ -530,7 +533,8 @@ def _looks_like_path(source):
         return False
 
 
-def _same(x, y):
+def _same(x: Any, y: Any) -> bool:
+
     if isinstance(x, list) or isinstance(y, list):
         return np.array_equal(np.asarray(x, dtype=object), np.asarray(y, dtype=object))
     return x == y
