@@ -39,13 +39,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import SceneError
 
 __all__ = ["asymptotic_density", "asymptotic_constants", "knight_parameters"]
 
 
-def asymptotic_constants(a0, B, D, gamma, law="exponential", k=1.0):
+def asymptotic_constants(a0: float, B: float, D: float, gamma: float, law: str = "exponential",
+                         k: float = 1.0) -> tuple[float, float]:
     """Constants c (Eq. (24)) and d (Eq. (28)) of Eq. (30).
 
     Parameters
@@ -81,7 +83,8 @@ def asymptotic_constants(a0, B, D, gamma, law="exponential", k=1.0):
     return c, d
 
 
-def knight_parameters(a0, B, D, gamma, law="exponential", k=1.0):
+def knight_parameters(a0: float, B: float, D: float, gamma: float, law: str = "exponential",
+                      k: float = 1.0) -> dict[str, float]:
     """Knight parameters of Eq. (1) equivalent to Eq. (30).
 
     Eq. (30) is Eq. (1), rho(t) = rho_inf - delta_rho_inf / (1 + G ln(1 + t / tau)),
@@ -122,7 +125,9 @@ def knight_parameters(a0, B, D, gamma, law="exponential", k=1.0):
     }
 
 
-def asymptotic_density(t, a0, B, D, gamma, law="exponential", k=1.0):
+def asymptotic_density(t: npt.ArrayLike, a0: float, B: float, D: float, gamma: float,
+                       law: str = "exponential", k: float = 1.0) -> npt.NDArray[np.float64]:
+
     """Eq. (30): rho(t) = 1 - (1 / (gamma ln d)) / (1 + ln(1 + c t / d) / ln d).
 
     Same arguments as :func:`asymptotic_constants`; ``t`` (array) counted from the time

@@ -26,8 +26,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 from ..errors import ExecutionError, SceneError
 from .base import Problem, Progress, SolverResult, get_solver
@@ -42,7 +44,7 @@ CANDIDATES = ("ode", "meanfield", "asymptotic")
 
 
 @lru_cache(maxsize=4)
-def _read(path):
+def _read(path: str) -> Any:
     try:
         return json.loads(Path(path).read_text())
     except OSError as exc:
@@ -55,7 +57,7 @@ def _read(path):
                              "reinstall granlog") from None
 
 
-def load_table(path=None):
+def load_table(path: str | os.PathLike[str] | None = None) -> dict[str, Any]:
     """The work-precision table (dict with ``config`` and ``entries``)."""
     data = _read(str(TABLE_PATH if path is None else path))
     if "entries" not in data:
@@ -64,11 +66,12 @@ def load_table(path=None):
     return data
 
 
-def _finite(x):
+def _finite(x: object) -> bool:
     return x is not None and isinstance(x, int | float) and math.isfinite(x)
 
 
-def pick_solver(target_error, *, profiles=False, table=None):
+def pick_solver(target_error: float, *, profiles: bool = False,
+                table: dict[str, Any] | None = None) -> dict[str, Any]:
     """Cheapest eligible entry of the table with measured error <= ``target_error``.
 
     Parameters
@@ -102,7 +105,8 @@ def pick_solver(target_error, *, profiles=False, table=None):
     # an error below the agreement of the two reference methods is not measured
     floor = (table.get("reference") or {}).get("agreement") or 0.0
 
-    def err(e):
+    def err(e: dict[str, Any]) -> float:
+
         return max(e["error"], floor)
 
     ok = [e for e in cands if err(e) <= target_error]

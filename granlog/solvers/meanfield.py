@@ -45,12 +45,17 @@ With origin = "gap" the clock starts when the mean-field gap a(t) reaches
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 from scipy.special import expi
 
 from ..errors import SceneError, SolverFailure
 from ..observables import interface
+
+if TYPE_CHECKING:
+    from .base import Problem
 
 __all__ = [
     "meanfield_density",
@@ -62,7 +67,7 @@ __all__ = [
 ]
 
 
-def phi(u, gamma, law="exponential"):
+def phi(u: npt.ArrayLike, gamma: float, law: str = "exponential") -> npt.NDArray[np.float64]:
     """Antiderivative Phi(u) of 1 / (u^2 m(u)) used by Eq. (23) / Eq. (27).
 
     Parameters
@@ -85,7 +90,8 @@ def phi(u, gamma, law="exponential"):
     raise ValueError(f"mobility = {law!r} is not 'exponential' or 'fermi'")
 
 
-def meanfield_time(a, a0, B, D, gamma, law="exponential", k=1.0):
+def meanfield_time(a: npt.ArrayLike, a0: float, B: float, D: float, gamma: float,
+                   law: str = "exponential", k: float = 1.0) -> npt.NDArray[np.float64]:
     """Time at which the solution of Eq. (23) from a(0) = a0 reaches ``a`` (closed form).
 
     ``t = B / (k D) [Phi(a / (1 - a)) - Phi(a0 / (1 - a0))]``, see :func:`phi`.
@@ -96,7 +102,8 @@ def meanfield_time(a, a0, B, D, gamma, law="exponential", k=1.0):
     return B / (k * D) * (phi(u, gamma, law) - phi(u0, gamma, law))
 
 
-def meanfield_density(t, a0, B, D, gamma, law="exponential", k=1.0):
+def meanfield_density(t: npt.ArrayLike, a0: float, B: float, D: float, gamma: float,
+                      law: str = "exponential", k: float = 1.0) -> npt.NDArray[np.float64]:
     """Bulk density a(t) solving Eq. (23), B da/dt = k D a^2 m(a / (1 - a)), a(0) = a0.
 
     Parameters
@@ -153,7 +160,8 @@ def meanfield_density(t, a0, B, D, gamma, law="exponential", k=1.0):
     return a[0] if scalar else a
 
 
-def initial_bulk_density(rho0, threshold):
+def initial_bulk_density(rho0: npt.ArrayLike, threshold: float) -> tuple[
+        npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """a(0) = B / b(0) per profile: mean density of the occupied sites 1..b(0).
 
     Parameters
@@ -179,7 +187,9 @@ def initial_bulk_density(rho0, threshold):
     return a0, B, b0
 
 
-def block_observables(a, B):
+def block_observables(a: npt.ArrayLike, B: npt.ArrayLike) -> tuple[
+        npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.int64],
+        npt.NDArray[np.float64]]:
     """Lattice observables of the uniform block of density ``a`` and mass ``B``.
 
     Returns ``density = a``, ``H = B^2 / (2 a)``, ``interface = ceil(B / a)`` (int64,
@@ -197,7 +207,9 @@ def block_observables(a, B):
     return np.where(ok, a, np.nan), H, b, np.where(ok, a, np.nan)
 
 
-def gap_origin_shift(problem, name, seed, a0, B, base, k):
+def gap_origin_shift(problem: Problem, name: str, seed: int, a0: float, B: float, base: float,
+                     k: float) -> float:
+
     """Time for the mean-field gap a(t) to rise from ``a0`` to ``problem.gap_threshold``.
 
     Raises SolverFailure when a0 is already at or above the threshold (a(t) only

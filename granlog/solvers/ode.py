@@ -14,8 +14,10 @@ See ``docs/solvers.md`` for the measured work-precision data and limits.
 from __future__ import annotations
 
 import math
+from typing import NoReturn
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import SceneError
 from ..kernels import ode as K
@@ -69,7 +71,8 @@ class OdeIntegrator:
         Counters, named by :data:`granlog.kernels.ode.STAT_NAMES`.
     """
 
-    def __init__(self, y0, D, gamma, mobility, rtol, atol, t0=0.0):
+    def __init__(self, y0: npt.ArrayLike, D: float, gamma: float, mobility: str, rtol: float,
+                 atol: float, t0: float = 0.0) -> None:
         self.y = np.array(y0, dtype=np.float64, copy=True)
         L = self.y.shape[0]
         self.D = float(D)
@@ -86,7 +89,8 @@ class OdeIntegrator:
         self.stats = np.zeros(K.N_STATS, dtype=np.int64)
         self.ctrl = np.zeros(3)
 
-    def _call(self, t_end, hmax, watch_gap=False, gap_threshold=1.0, threshold=0.0):
+    def _call(self, t_end: float, hmax: float, watch_gap: bool = False,
+              gap_threshold: float = 1.0, threshold: float = 0.0) -> tuple[int, float, float]:
         attempted = int(self.stats[0] + self.stats[1])
         budget = max(MAX_STEPS - attempted, 1)
         status, t, h = K.advance(
@@ -96,7 +100,7 @@ class OdeIntegrator:
         )
         return int(status), float(t), float(h)
 
-    def _fail(self, status, t, h, what):
+    def _fail(self, status: int, t: float, h: float, what: str) -> NoReturn:
         y = self.y
         b = int(interface(y))
         raise SolverFailure(
@@ -109,7 +113,7 @@ class OdeIntegrator:
             time=t,
         )
 
-    def advance_to(self, t_end, what="ode"):
+    def advance_to(self, t_end: float, what: str = "ode") -> None:
         """Integrate to ``t_end`` exactly; raise :class:`SolverFailure` if it cannot."""
         if t_end <= self.t:
             return
@@ -119,7 +123,8 @@ class OdeIntegrator:
             self._fail(status, t, h, what)
         self.t, self.h = float(t_end), h
 
-    def find_gap_origin(self, gap_threshold, threshold, t_limit, what="ode"):
+    def find_gap_origin(self, gap_threshold: float, threshold: float, t_limit: float,
+                        what: str = "ode") -> float:
         """Integrate until the interface gap first rises through ``gap_threshold``.
 
         The gap is rho(b) - rho(b+1) at the interface b, the top-most site with
@@ -153,7 +158,7 @@ class OdeIntegrator:
                     time=self.t,
                 )
 
-    def _bisect_origin(self, h_cross, thr, threshold):
+    def _bisect_origin(self, h_cross: float, thr: float, threshold: float) -> float:
         lo, hi = 0.0, h_cross
         y_hi = self._trial(hi)
         tol = ORIGIN_TOL * max(1.0, self.t)
@@ -171,7 +176,7 @@ class OdeIntegrator:
         self.h = h_cross
         return self.t
 
-    def _trial(self, h):
+    def _trial(self, h: float) -> npt.NDArray[np.float64]:
         """One RODAS4 step of size ``h`` from the current state (state unchanged)."""
         y = self.y.copy()
         t_end = self.t + h
@@ -186,7 +191,9 @@ class OdeIntegrator:
         return y
 
 
-def _check_times(times, t_base, seed):
+def _check_times(times: npt.NDArray[np.float64], t_base: float,
+                 seed: int) -> npt.NDArray[np.float64]:
+
     """Absolute output times must be distinct in float64 and steppable."""
     ta = t_base + times
     if ta.size > 1:
