@@ -11,7 +11,9 @@ from __future__ import annotations
 import os
 import tempfile
 import threading
+from collections.abc import Hashable
 from pathlib import Path
+from typing import Any
 
 import xarray as xr
 
@@ -25,7 +27,7 @@ __all__ = ["to_netcdf", "open_archive", "ArchiveError", "REQUIRED_VARIABLES", "N
 NETCDF_LOCK = threading.RLock()
 
 #: Variables each kind of archive must hold (``granlog_kind`` attribute).
-REQUIRED_VARIABLES = {
+REQUIRED_VARIABLES: dict[str, tuple[str, ...]] = {
     "run": ("density", "H", "mass", "interface", "gap"),
     "fit_knight": ("value", "stderr", "success"),
     "fit_profile": ("value", "stderr", "success"),
@@ -33,8 +35,9 @@ REQUIRED_VARIABLES = {
 }
 
 
-def _encoding(ds, complevel):
-    enc = {}
+def _encoding(ds: xr.Dataset, complevel: int) -> dict[Hashable, dict[str, Any]]:
+    enc: dict[Hashable, dict[str, Any]] = {}
+
     for name, var in ds.variables.items():
         if var.dtype.kind in "OUS" or var.ndim == 0:
             continue
@@ -46,7 +49,7 @@ def _encoding(ds, complevel):
     return enc
 
 
-def to_netcdf(ds, path, *, complevel=4):
+def to_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], *, complevel: int = 4) -> Path:
     """Write ``ds`` to ``path`` atomically (temporary file in the same folder, then rename).
 
     Parameters
@@ -78,7 +81,7 @@ def to_netcdf(ds, path, *, complevel=4):
     return path
 
 
-def _read_umask():
+def _read_umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
@@ -89,11 +92,11 @@ def _read_umask():
 _UMASK = _read_umask()
 
 
-def _umask():
+def _umask() -> int:
     return _UMASK
 
 
-def _fsync(path):
+def _fsync(path: str | os.PathLike[str]) -> None:
     """fsync a file or a folder; folders cannot be opened for this on every OS."""
     try:
         fd = os.open(path, os.O_RDONLY)
@@ -107,7 +110,8 @@ def _fsync(path):
         os.close(fd)
 
 
-def open_archive(path, *, kind=None, chunks=None):
+def open_archive(path: str | os.PathLike[str], *, kind: str | None = None,
+                 chunks: dict[str, Any] | None = None) -> xr.Dataset:
     """Open a granlog archive.
 
     Parameters
@@ -159,7 +163,7 @@ def open_archive(path, *, kind=None, chunks=None):
 _SIGNATURES = (b"CDF\x01", b"CDF\x02", b"CDF\x05", b"\x89HDF\r\n\x1a\n")
 
 
-def _check_signature(path):
+def _check_signature(path: Path) -> None:
     with open(path, "rb") as f:
         head = f.read(8)
     if not head:
@@ -172,13 +176,14 @@ def _check_signature(path):
 
 
 #: Dimensions of the run variables that every reader relies on.
-_RUN_DIMS = {
+_RUN_DIMS: dict[str, tuple[str, ...]] = {
     "density": ("seed", "time"), "H": ("seed", "time"), "interface": ("seed", "time"),
     "gap": ("seed", "time"), "mass": ("seed",),
 }
 
 
-def _check_contents(ds, path, kind):
+def _check_contents(ds: xr.Dataset, path: Path, kind: str | None) -> None:
+
     if "granlog_version" not in ds.attrs:
         raise ArchiveError(
             f"archive {path}: not a granlog archive (no 'granlog_version' attribute; "

@@ -9,16 +9,23 @@ dims ``seed``, ``time``, ``z``; variables ``density``, ``H``, ``mass``, ``interf
 from __future__ import annotations
 
 import datetime as _dt
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import xarray as xr
 
 from ._version import __version__
 
+if TYPE_CHECKING:
+    from .scene import Scene
+    from .solvers.base import SolverResult
+
 __all__ = ["to_dataset", "scene_attrs", "attr_value", "VARIABLE_META"]
 
 #: long_name and units of every variable granlog writes.
-VARIABLE_META = {
+VARIABLE_META: dict[str, tuple[str, str]] = {
     "seed": ("random seed of the initial state", "1"),
     "time": ("model time since the origin (map steps; D t for Eq. (9))", "1"),
     "z": ("lattice site, 1 at the bottom", "1"),
@@ -34,7 +41,7 @@ VARIABLE_META = {
 }
 
 
-def attr_value(v):
+def attr_value(v: Any) -> Any:
     """A NetCDF-safe attribute value (no bool, None, dict or nested lists)."""
     if isinstance(v, bool | np.bool_):
         return np.int8(v)
@@ -50,7 +57,7 @@ def attr_value(v):
     return v
 
 
-def scene_attrs(scene):
+def scene_attrs(scene: Scene) -> dict[str, Any]:
     """Dataset attributes that record the scene: every field (NetCDF-safe) and its TOML."""
     attrs = {k: attr_value(v) for k, v in scene.to_dict().items()}
     attrs["scene_toml"] = scene.to_toml()
@@ -60,12 +67,15 @@ def scene_attrs(scene):
     return attrs
 
 
-def _var(dims, data, name, **extra):
+def _var(dims: tuple[str, ...], data: npt.ArrayLike, name: str, **extra: Any) -> xr.Variable:
     long_name, units = VARIABLE_META[name]
     return xr.Variable(dims, data, {"long_name": long_name, "units": units, **extra})
 
 
-def to_dataset(result, scene, seeds, *, time=None, solver=None, history=None):
+def to_dataset(result: SolverResult, scene: Scene, seeds: Sequence[int], *,
+               time: npt.ArrayLike | None = None, solver: str | None = None,
+               history: str | None = None) -> xr.Dataset:
+
     """Build the run Dataset from a solver result.
 
     Parameters
