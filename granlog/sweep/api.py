@@ -10,11 +10,15 @@ Neither prints: progress goes through :mod:`granlog.progress`, and the
 from __future__ import annotations
 
 import json
+import os
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import dask
+import xarray as xr
 
 from ..archive import open_archive, to_netcdf
 from ..errors import ExecutionError, SceneError
@@ -23,7 +27,7 @@ from ..progress import status as progress_status
 from ..scene import Scene
 from .combine import WRITE_CACHE, combine, netcdf_chunk_cache
 from .execute import TaskRecord, dask_client, execute
-from .plan import plan_sweep
+from .plan import SweepPlan, Task, plan_sweep
 from .store import (
     DETAILS_ATTR,
     ERROR_ATTR,
@@ -46,17 +50,18 @@ class SweepReport:
     n_tasks: int
     n_from_store: int = 0
     n_computed: int = 0
-    failed_members: list = field(default_factory=list)  # (values dict, reason)
-    unstored: list = field(default_factory=list)  # names of tasks that errored (retry)
+    failed_members: list[tuple[dict[str, Any], str]] = field(
+        default_factory=list)  # (values dict, reason)
+    unstored: list[str] = field(default_factory=list)  # names of tasks that errored (retry)
     seconds: float = 0.0
     output: str | None = None
     complete_before: bool = False
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         return not self.failed_members and not self.unstored
 
-    def summary(self):
+    def summary(self) -> str:
         if self.complete_before:
             head = (f"{self.output} already holds this sweep ({self.n_members} member(s)); "
                     "nothing to do")
@@ -75,7 +80,7 @@ class SweepReport:
         return "\n".join(lines)
 
 
-def _report_failures(plan, ds):
+def _report_failures(plan: SweepPlan, ds: xr.Dataset) -> list[tuple[dict[str, Any], str]]:
     if not plan.dims:
         return []
     out = []
@@ -86,7 +91,7 @@ def _report_failures(plan, ds):
     return out
 
 
-def _raise_plain_failure(plan, records):
+def _raise_plain_failure(plan: SweepPlan, records: Mapping[str, TaskRecord]) -> None:
     """A scene without a sweep fails like a serial run: raise the task's own error."""
     bad = sorted((r for r in records.values() if not r.ok), key=lambda r: r.chunk)
     if not bad:
@@ -96,8 +101,9 @@ def _raise_plain_failure(plan, records):
     raise bad[0].exception()
 
 
-def run_sweep(scene, client=None, progress=None, *, scheduler=None, n_workers=None,
-              seeds_per_task=None):
+def run_sweep(scene: Scene, client: Any = None, progress: bool | None = None, *,
+              scheduler: str | None = None, n_workers: int | None = None,
+              seeds_per_task: int | None = None) -> xr.Dataset:
     """Run every member of a sweep (or the seeds of one scene) as Dask tasks.
 
     Parameters
@@ -125,7 +131,8 @@ def run_sweep(scene, client=None, progress=None, *, scheduler=None, n_workers=No
         raises as it does there).
     """
     plan = plan_sweep(scene, seeds_per_task=seeds_per_task)
-    records, parts = {}, {}
+    records: dict[str, TaskRecord] = {}
+    parts: dict[str, xr.Dataset] = {}
     t0 = time.perf_counter()
     with dask_client(client, scheduler, n_workers) as runner:
         for rec, ds in execute(plan.tasks, runner, progress=progress, n_workers=n_workers):
@@ -143,7 +150,7 @@ def run_sweep(scene, client=None, progress=None, *, scheduler=None, n_workers=No
     return ds
 
 
-def _read_stored_record(plan, task, store):
+def _read_stored_record(plan: SweepPlan, task: Task, store: TaskStore) -> TaskRecord | None:
     attrs = read_part_attrs(store.part(task.name))
     if attrs is None or STATUS_ATTR not in attrs:
         return None
@@ -158,8 +165,10 @@ def _read_stored_record(plan, task, store):
                       details=details if isinstance(details, dict) else {})
 
 
-def sweep_to_archive(scene, output, *, client=None, scheduler=None, resume=False,
-                     progress=None, n_workers=None, seeds_per_task=None, keep_parts=False):
+def sweep_to_archive(scene: Scene, output: str | os.PathLike[str], *, client: Any = None,
+                     scheduler: str | None = None, resume: bool = False,
+                     progress: bool | None = None, n_workers: int | None = None,
+                     seeds_per_task: int | None = None, keep_parts: bool = False) -> SweepReport:
     """Run a sweep into the archive ``output``, streaming tasks to a task store.
 
     Each finished task is written to ``OUTPUT.parts/`` as it completes (by the task
@@ -232,8 +241,9 @@ def sweep_to_archive(scene, output, *, client=None, scheduler=None, resume=False
                                   "seeds_per_task": plan.seeds_per_task,
                                   "tasks": [t.name for t in plan.tasks]})
         store.clean_temporaries()
-        records = {}
+        records: dict[str, TaskRecord] = {}
         for t in plan.tasks:
+
             if store.part(t.name).exists():
                 rec = _read_stored_record(plan, t, store)
                 if rec is None:  # unreadable: compute it again

@@ -14,13 +14,16 @@ so that the archive is written one block at a time instead of holding the whole 
 from __future__ import annotations
 
 import datetime as _dt
+from collections.abc import Collection, Hashable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import dask
 import dask.array as da
 import netCDF4
 import numpy as np
+import numpy.typing as npt
 import xarray as xr
 
 from .._version import __version__
@@ -29,10 +32,20 @@ from ..dataset import VARIABLE_META, attr_value, scene_attrs
 from ..errors import ExecutionError
 from ..grid import format_values
 
+if TYPE_CHECKING:
+    from ..scene import Member
+    from .execute import TaskRecord
+    from .plan import SweepPlan
+
+#: (status, reason) of a sweep member: "ok" or "failed", and why.
+MemberStatus = tuple[str, str]
+#: What :func:`combine` reads of a finished task: its Dataset, or the path of its part file.
+Part = xr.Dataset | str | Path
+
 __all__ = ["combine", "member_status", "SWEEP_META", "WRITE_CACHE", "netcdf_chunk_cache"]
 
 #: long_name and units of the sweep coordinates.
-SWEEP_META = {
+SWEEP_META: dict[str, tuple[str, str]] = {
     "gamma": ("tapping parameter gamma of the mobility", "1"),
     "D": ("rate constant D", "1"),
     "L": ("number of lattice sites L", "1"),
@@ -44,9 +57,9 @@ SWEEP_META = {
     "meanfield_prefactor": ("prefactor k of the mean-field equation", "1"),
 }
 # ---------------------------------------------------------------------- combine
-def member_status(plan, records):
+def member_status(plan: SweepPlan, records: Mapping[str, TaskRecord]) -> list[MemberStatus]:
     """(status, reason) per member: failed when it could not run or any chunk failed."""
-    by_member = {}
+    by_member: dict[int, list[TaskRecord]] = {}
     for rec in sorted(records.values(), key=lambda r: (r.member, r.chunk)):
         by_member.setdefault(rec.member, []).append(rec)
     n_chunks = len(plan.seed_chunks)
@@ -66,11 +79,11 @@ def member_status(plan, records):
     return out
 
 
-def _fill_value(dtype):
+def _fill_value(dtype: npt.DTypeLike) -> float:
     return np.nan if np.dtype(dtype).kind == "f" else -1
 
 
-def _pad_z(arr, dims, L_max):
+def _pad_z(arr: np.ndarray, dims: tuple[Hashable, ...], L_max: int) -> np.ndarray:
     if "z" not in dims:
         return arr
     ax = dims.index("z")
@@ -82,7 +95,7 @@ def _pad_z(arr, dims, L_max):
     return np.pad(np.asarray(arr, dtype=np.float64), pad, constant_values=np.nan)
 
 
-def _read_block(path, name, L_max, lead):
+def _read_block(path: str, name: str, L_max: int, lead: int) -> np.ndarray:
     """One part's variable, padded in z and with ``lead`` leading unit axes (lazy reads)."""
     with NETCDF_LOCK, xr.open_dataset(path, engine="netcdf4") as ds:
         var = ds[name]
@@ -91,7 +104,7 @@ def _read_block(path, name, L_max, lead):
 
 
 @contextmanager
-def _opened(part):
+def _opened(part: Part) -> Iterator[xr.Dataset]:
     """A part as a Dataset: opened from its file (and closed after) or as given."""
     if isinstance(part, str | Path):
         with NETCDF_LOCK, xr.open_dataset(part, engine="netcdf4") as ds:
@@ -100,11 +113,12 @@ def _opened(part):
         yield part
 
 
-def _meta(name):
+def _meta(name: str) -> dict[str, str]:
     return dict(zip(("long_name", "units"), VARIABLE_META[name], strict=True))
 
 
-def combine(plan, records, parts, *, lazy=(), history=None):
+def combine(plan: SweepPlan, records: Mapping[str, TaskRecord], parts: Mapping[str, Part], *,
+            lazy: Collection[str] = (), history: str | None = None) -> xr.Dataset:
     """Assemble the sweep Dataset from per-task results.
 
     Parameters
@@ -128,7 +142,7 @@ def combine(plan, records, parts, *, lazy=(), history=None):
     if not ok_members and not dims:
         raise ExecutionError("combine: the run failed and there is nothing to combine")
 
-    data = {}
+    data: dict[Hashable, xr.Variable] = {}
     time_values = scene.output_times()
     time_attrs = _meta("time")
     if ok_members:
@@ -159,7 +173,7 @@ def combine(plan, records, parts, *, lazy=(), history=None):
             else:
                 data[n] = _lazy_variable(plan, status, n, meta[n], sizes, parts, name_of)
 
-    coords = {}
+    coords: dict[str, xr.Variable] = {}
     for d in dims:
         vals = plan.coords[d]
         arr = (np.asarray(vals, dtype=object) if d == "mobility"
@@ -182,7 +196,8 @@ def combine(plan, records, parts, *, lazy=(), history=None):
         vals = plan.coords[d]
         attrs[d] = ", ".join(vals) if d == "mobility" else attr_value(list(vals))
     attrs["solver"] = scene.solver
-    ups = [r.attrs.get("solver_site_updates") for r in records.values() if r.ok]
+    ups: list[Any] = [r.attrs.get("solver_site_updates") for r in records.values() if r.ok]
+
     if ups and all(v is not None for v in ups):
         attrs["solver_site_updates"] = int(sum(int(v) for v in ups))
     if dims:
@@ -194,7 +209,10 @@ def combine(plan, records, parts, *, lazy=(), history=None):
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def _lazy_variable(plan, status, name, meta, sizes, parts, name_of):
+def _lazy_variable(plan: SweepPlan, status: list[MemberStatus], name: Hashable,
+                   meta: tuple[tuple[Hashable, ...], np.dtype, dict[Hashable, Any]],
+                   sizes: Mapping[Hashable, int], parts: Mapping[str, Part],
+                   name_of: Mapping[tuple[int, int], str]) -> xr.Variable:
     """A Dask-backed variable: one block per task, read from its part file when written."""
     vdims, dtype, vattrs = meta
     if vdims[0] != "seed":
@@ -204,7 +222,7 @@ def _lazy_variable(plan, status, name, meta, sizes, parts, name_of):
     ok = {m.index: s == "ok" for m, (s, _) in zip(plan.members, status, strict=True)}
     by_pos = {m.position: m for m in plan.members}
 
-    def block(m, c):
+    def block(m: Member, c: int) -> Any:
         shape = (1,) * lead + (len(plan.seed_chunks[c]),) + rest
         if not ok[m.index]:
             return da.full(shape, _fill_value(dtype), dtype=dtype)
@@ -213,12 +231,12 @@ def _lazy_variable(plan, status, name, meta, sizes, parts, name_of):
                                                                     lead),
                                shape=shape, dtype=dtype)
 
-    def wrap(x, depth):
+    def wrap(x: Any, depth: int) -> Any:
         for _ in range(depth):
             x = [x]
         return x
 
-    def nest(prefix):
+    def nest(prefix: tuple[int, ...]) -> list[Any]:
         if len(prefix) == lead:
             m = by_pos[prefix]
             return [wrap(block(m, c), len(vdims) - 1) for c in range(len(plan.seed_chunks))]
@@ -233,7 +251,8 @@ WRITE_CACHE = 16 * 2**20
 
 
 @contextmanager
-def netcdf_chunk_cache(size):
+def netcdf_chunk_cache(size: int) -> Iterator[None]:
+
     """Set netCDF-C's chunk cache for files opened inside (a process-wide setting)."""
     old = netCDF4.get_chunk_cache()
     netCDF4.set_chunk_cache(size)

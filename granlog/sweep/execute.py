@@ -20,9 +20,11 @@ import os
 import time
 import traceback
 import uuid
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import xarray as xr
 
@@ -35,7 +37,7 @@ from ..errors import (
     SolverError,
     error_from_record,
 )
-from ..progress import task_bar
+from ..progress import Bar, task_bar
 from .plan import Task
 from .store import DETAILS_ATTR, ERROR_ATTR, REASON_ATTR, SECONDS_ATTR, STATUS_ATTR
 
@@ -66,12 +68,12 @@ class TaskRecord:
     reason: str = ""
     seconds: float = 0.0
     stored: bool = False
-    attrs: dict = field(default_factory=dict)
+    attrs: dict[str, Any] = field(default_factory=dict)
     error: str = ""
-    details: dict = field(default_factory=dict)
+    details: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         return self.status == "ok"
 
     def exception(self) -> GranlogError:
@@ -82,8 +84,14 @@ class TaskRecord:
         return ExecutionError(self.reason or f"task {self.name} failed")
 
 
+#: What a task yields to the caller: its record, and its Dataset (None when it failed or
+#: was written to the task store).
+Outcome = tuple[TaskRecord, xr.Dataset | None]
+
+
+
 @contextmanager
-def _numba_threads(n):
+def _numba_threads(n: int | None) -> Iterator[None]:
     """Run the compiled kernel with ``n`` threads inside (None: leave Numba's setting)."""
     if n is None:
         yield
@@ -91,14 +99,17 @@ def _numba_threads(n):
     import numba
 
     old = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+    # numba.config sets NUMBA_NUM_THREADS at import (from the environment): mypy cannot see it
+    limit = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+    numba.set_num_threads(max(1, min(int(n), limit)))
     try:
         yield
     finally:
         numba.set_num_threads(old)
 
 
-def run_task(task, store=None, numba_threads=1):
+def run_task(task: Task, store: str | os.PathLike[str] | None = None,
+             numba_threads: int | None = 1) -> TaskRecord | tuple[TaskRecord, xr.Dataset | None]:
     """Run one task (executed on a worker).
 
     Parameters
@@ -119,7 +130,8 @@ def run_task(task, store=None, numba_threads=1):
     t0 = time.perf_counter()
     ds = None
     stored_ok = True
-    error, details = "", {}
+    error: str = ""
+    details: dict[str, Any] = {}
     try:
         with _numba_threads(numba_threads):
             ds = run_scene(task.scene, progress=False)
@@ -151,7 +163,7 @@ def run_task(task, store=None, numba_threads=1):
 
 
 # ---------------------------------------------------------------------- clients
-def _distributed_available():
+def _distributed_available() -> bool:
     try:
         import distributed  # noqa: F401
     except ImportError:
@@ -159,7 +171,7 @@ def _distributed_available():
     return True
 
 
-def default_workers():
+def default_workers() -> int:
     """Cores this process may use."""
     try:
         return len(os.sched_getaffinity(0))
@@ -168,7 +180,8 @@ def default_workers():
 
 
 @contextmanager
-def dask_client(client=None, scheduler=None, n_workers=None):
+def dask_client(client: Any = None, scheduler: str | None = None,
+                n_workers: int | None = None) -> Iterator[Any]:
     """Yield a ``distributed.Client`` or the name of a Dask local scheduler.
 
     - ``client`` given: used as is (not closed).
@@ -233,7 +246,9 @@ def dask_client(client=None, scheduler=None, n_workers=None):
 
 
 # ---------------------------------------------------------------------- execution
-def execute(tasks, runner, *, store=None, progress=None, n_done=0, n_workers=None):
+def execute(tasks: Sequence[Task], runner: Any, *, store: str | os.PathLike[str] | None = None,
+            progress: bool | None = None, n_done: int = 0,
+            n_workers: int | None = None) -> Iterator[Outcome]:
     """Run ``tasks`` and yield ``(record, dataset or None)`` as each finishes.
 
     Parameters
@@ -271,18 +286,19 @@ def execute(tasks, runner, *, store=None, progress=None, n_done=0, n_workers=Non
             bar.close()
 
 
-def _unpack(result):
+def _unpack(result: TaskRecord | Outcome) -> Outcome:
     return result if isinstance(result, tuple) else (result, None)
 
 
-def _execute_distributed(tasks, client, store):
+def _execute_distributed(tasks: Sequence[Task], client: Any,
+                         store: str | None) -> Iterator[Outcome]:
     from distributed import as_completed
 
     if not tasks:
         return
     token = uuid.uuid4().hex[:8]
-    by_key = {}
-    futures = []
+    by_key: dict[Any, Task] = {}
+    futures: list[Any] = []
     for t in tasks:
         key = f"granlog-sweep-{token}-{t.name}"
         fut = client.submit(run_task, t, store, 1, key=key, pure=False)
@@ -302,20 +318,22 @@ def _execute_distributed(tasks, client, store):
         yield _unpack(result)
 
 
-def _execute_local(tasks, scheduler, store, bar, n_workers):
+def _execute_local(tasks: Sequence[Task], scheduler: str, store: str | None, bar: Bar | None,
+                   n_workers: int | None) -> Iterator[Outcome]:
     import dask
     from dask.callbacks import Callback
 
     if not tasks:
         return
-    keys = {}
-    lazy = []
+    keys: dict[str, Task] = {}
+    lazy: list[Any] = []
     for t in tasks:
         key = f"granlog-sweep-{t.name}"
         keys[key] = t
         lazy.append(dask.delayed(run_task, pure=False)(t, store, 1, dask_key_name=key))
 
-    def posttask(key, result, dsk, state, worker_id):
+    def posttask(key: Any, result: Any, dsk: Any, state: Any, worker_id: Any) -> None:
+
         if bar is not None and key in keys:
             bar.update(1)
 

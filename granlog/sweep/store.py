@@ -23,8 +23,10 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import xarray as xr
 
@@ -44,7 +46,7 @@ MANIFEST = "manifest.json"
 LOCK = "lock"
 
 
-def store_path(output):
+def store_path(output: str | os.PathLike[str]) -> Path:
     """The task store folder of archive ``output``: ``OUT.nc`` -> ``OUT.nc.parts``."""
     output = Path(output)
     return output.with_name(output.name + ".parts")
@@ -53,41 +55,41 @@ def store_path(output):
 class TaskStore:
     """Per-task files of one sweep (see the module docstring for the layout)."""
 
-    def __init__(self, path):
+    def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path).resolve()
 
     # ------------------------------------------------------------------ state
-    def exists(self):
+    def exists(self) -> bool:
         """True when the store holds a manifest (a sweep was started here)."""
         return (self.path / MANIFEST).exists()
 
-    def part(self, name):
+    def part(self, name: str) -> Path:
         return self.path / f"{name}.nc"
 
-    def manifest(self):
+    def manifest(self) -> dict[str, Any]:
         try:
             return json.loads((self.path / MANIFEST).read_text())
         except (OSError, ValueError) as exc:
             raise ExecutionError(f"task store {self.path}: unreadable manifest ({exc})") from None
 
-    def write_manifest(self, data):
+    def write_manifest(self, data: dict[str, Any]) -> None:
         _atomic_write_text(self.path / MANIFEST, json.dumps(data, indent=1))
 
-    def holds_tasks(self):
+    def holds_tasks(self) -> bool:
         """True when at least one task file is stored."""
         return any(p.name[0] != "." for p in self.path.glob("*.nc"))
 
-    def remove_manifest(self):
+    def remove_manifest(self) -> None:
         (self.path / MANIFEST).unlink(missing_ok=True)
 
-    def clean_temporaries(self):
+    def clean_temporaries(self) -> None:
         """Remove temporary files left by a writer that was killed mid-write."""
         for p in self.path.glob(".*.tmp"):
             p.unlink(missing_ok=True)
 
     # ------------------------------------------------------------------ lock
     @contextmanager
-    def locked(self):
+    def locked(self) -> Iterator[TaskStore]:
         """Create the folder if needed and hold its lock; ExecutionError if another run holds it."""
         self.path.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
@@ -105,12 +107,12 @@ class TaskStore:
         finally:
             os.close(fd)
 
-    def remove(self):
+    def remove(self) -> None:
         """Delete the store (after its tasks were combined into the archive)."""
         shutil.rmtree(self.path, ignore_errors=True)
 
 
-def read_part_attrs(path):
+def read_part_attrs(path: str | os.PathLike[str]) -> dict[str, Any] | None:
     """The attributes of a part file, or None when it cannot be read."""
     try:
         with NETCDF_LOCK, xr.open_dataset(path, engine="netcdf4") as ds:
@@ -119,7 +121,8 @@ def read_part_attrs(path):
         return None
 
 
-def _atomic_write_text(path, text):
+def _atomic_write_text(path: Path, text: str) -> None:
+
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w") as f:
