@@ -38,6 +38,9 @@ test-slow: $(VENV)/.installed-test
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check granlog validation benchmarks tests
+	$(BIN)/mypy
+	$(BIN)/python tests/_layers.py
+
 
 bench: $(VENV)/.installed-test
 	$(BIN)/granlog bench -o bench-out
