@@ -5,8 +5,6 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import pytest
-
 import granlog
 from granlog.cli import COMMANDS, build_parser, main
 
@@ -16,9 +14,7 @@ def test_help_on_every_command(capsys):
     names = parser._subparsers._group_actions[0].choices
     assert "run" in names
     for name in names:
-        with pytest.raises(SystemExit) as e:
-            main([name, "--help"])
-        assert e.value.code == 0
+        assert main([name, "--help"]) == 0
         assert "usage: granlog " + name in capsys.readouterr().out
     assert set(names) <= set(COMMANDS)
 
