@@ -9,15 +9,15 @@ with a file that is missing, truncated or not a granlog archive.
 from __future__ import annotations
 
 import os
-import tempfile
 import threading
-from collections.abc import Hashable
+from collections.abc import Hashable, Iterable
 from pathlib import Path
 from typing import Any
 
 import xarray as xr
 
 from .errors import ArchiveError
+from .outputs import atomic_write
 
 __all__ = ["to_netcdf", "open_archive", "ArchiveError", "REQUIRED_VARIABLES", "NETCDF_LOCK"]
 
@@ -49,8 +49,13 @@ def _encoding(ds: xr.Dataset, complevel: int) -> dict[Hashable, dict[str, Any]]:
     return enc
 
 
-def to_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], *, complevel: int = 4) -> Path:
+def to_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], *, complevel: int = 4,
+              inputs: Iterable[str | os.PathLike[str] | None] = ()) -> Path:
     """Write ``ds`` to ``path`` atomically (temporary file in the same folder, then rename).
+
+    The output policy of :mod:`granlog.outputs` applies: an existing path must be a
+    regular file (a symbolic link is written through), the folder must be writable, and
+    on any failure the previous file is intact and no temporary file is left.
 
     Parameters
     ----------
@@ -60,54 +65,21 @@ def to_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], *, complevel: int = 
         Final file name (``.nc``).
     complevel : int
         zlib level 0-9 (0: no compression). Data are chunked along ``seed``.
+    inputs : paths, optional
+        Files the dataset was made from: ``path`` may not be one of them.
+
+    Raises
+    ------
+    OutputError
+        The path may not be written, or writing failed (one line; nothing is lost).
     """
-    path = Path(path)
-    if not path.parent.exists():
-        raise ArchiveError(f"archive {path}: folder {path.parent} does not exist")
-    if path.is_dir():
-        raise ArchiveError(f"archive {path}: is a folder; give a file name (RUN.nc)")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".nc.tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=_encoding(ds, complevel))
-        # mkstemp makes the file private (0600); give it the mode a plain open() would
-        os.chmod(tmp, 0o666 & ~_umask())
-        _fsync(tmp)  # the data reach the disk before the name does
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync(path.parent)
-    return path
+    encoding = _encoding(ds, complevel)
 
+    def write(tmp: Path) -> None:
+        with NETCDF_LOCK:
+            ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
 
-def _read_umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-#: The process umask, read once at import (os.umask can only be read by setting it, which
-#: would race with threads creating files).
-_UMASK = _read_umask()
-
-
-def _umask() -> int:
-    return _UMASK
-
-
-def _fsync(path: str | os.PathLike[str]) -> None:
-    """fsync a file or a folder; folders cannot be opened for this on every OS."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    return atomic_write(path, write, inputs=inputs, what="archive")
 
 
 def open_archive(path: str | os.PathLike[str], *, kind: str | None = None,

@@ -8,7 +8,7 @@ working::
     GranlogError
     ├── SceneError        (ValueError)   a scene, option or input is invalid
     ├── ArchiveError      (ValueError)   a file is not a readable granlog archive
-    ├── OutputError       (ValueError)   an output path cannot or must not be written
+    ├── OutputError       (OSError)      an output path cannot or must not be written
     ├── FitError          (RuntimeError) fits failed and errors="raise" was asked
     ├── SolverError       (RuntimeError) the model could not be solved
     │   ├── UnstableRunError              left [0, 1]: seed, step and site
@@ -51,7 +51,7 @@ class ArchiveError(GranlogError, ValueError):
     """A file is not a readable granlog archive; the message names file and problem."""
 
 
-class OutputError(GranlogError, ValueError):
+class OutputError(GranlogError, OSError):
     """An output path cannot (or must not) be written; names the path and the fix."""
 
 

@@ -33,7 +33,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("granlog.fields", "granlog.grid", "granlog.scenes", "granlog.scene"),
     ("granlog.kernels",),
     ("granlog.solvers",),
-    ("granlog.dataset", "granlog.archive", "granlog.outputs"),
+    ("granlog.outputs", "granlog.dataset", "granlog.archive"),
     ("granlog.engine",),
     ("granlog.fit",),
     ("granlog.sweep",),

@@ -231,10 +231,13 @@ def _failing_writer(exc):
     return write
 
 
-@pytest.mark.parametrize("exc", [OSError(28, "No space left on device"), KeyboardInterrupt()])
-def test_failed_write_leaves_no_file(tmp_path, run_ds, monkeypatch, exc):
+@pytest.mark.parametrize("exc, raised", [
+    (OSError(28, "No space left on device"), granlog.OutputError),
+    (KeyboardInterrupt(), KeyboardInterrupt),
+])
+def test_failed_write_leaves_no_file(tmp_path, run_ds, monkeypatch, exc, raised):
     monkeypatch.setattr(xr.Dataset, "to_netcdf", _failing_writer(exc))
-    with pytest.raises(type(exc)):
+    with pytest.raises(raised):
         to_netcdf(run_ds, tmp_path / "RUN.nc")
     assert list(tmp_path.iterdir()) == []  # no final file, no temporary file
 
@@ -242,7 +245,7 @@ def test_failed_write_leaves_no_file(tmp_path, run_ds, monkeypatch, exc):
 def test_failed_write_keeps_the_previous_archive(archive, run_ds, monkeypatch):
     before = archive.read_bytes()
     monkeypatch.setattr(xr.Dataset, "to_netcdf", _failing_writer(OSError(5, "I/O error")))
-    with pytest.raises(OSError, match="I/O error"):
+    with pytest.raises(granlog.OutputError, match="I/O error"):
         to_netcdf(run_ds.isel(time=slice(0, 3)), archive)
     assert archive.read_bytes() == before
     assert [p.name for p in archive.parent.iterdir()] == ["RUN.nc"]
@@ -251,10 +254,10 @@ def test_failed_write_keeps_the_previous_archive(archive, run_ds, monkeypatch):
 
 
 def test_write_targets(tmp_path, run_ds):
-    with pytest.raises(ArchiveError, match=re.escape(f"archive {tmp_path / 'no' / 'RUN.nc'}: "
-                                                     f"folder {tmp_path / 'no'} does not exist")):
+    with pytest.raises(granlog.OutputError, match=re.escape(
+            f"archive {tmp_path / 'no' / 'RUN.nc'}: the folder {tmp_path / 'no'} does not exist")):
         to_netcdf(run_ds, tmp_path / "no" / "RUN.nc")
-    with pytest.raises(ArchiveError, match=re.escape(f"archive {tmp_path}: is a folder")):
+    with pytest.raises(granlog.OutputError, match=re.escape(f"archive {tmp_path}: is a folder")):
         to_netcdf(run_ds, tmp_path)
     assert list(tmp_path.iterdir()) == []
 
