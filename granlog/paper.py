@@ -260,7 +260,7 @@ def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
     from . import __version__, fit_profile, run, to_netcdf
     from .fit import ensemble_summary
     from .fit.report import text_report
-    from .plot import plot_density, plot_profile_fits, plot_profiles
+    from .plotting import plot_compare, plot_density, plot_profile_fits, plot_profiles
 
     t0 = _time.perf_counter()
     out = Path(out_dir)
@@ -308,7 +308,7 @@ def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
 
     # issue 9: Eq. (1) against its rivals on the Fig. 2 run (log-spaced times)
     from .fit.compare import compare_laws
-    from .fit.compare_report import compare_report_section, plot_compare
+    from .fit.compare_report import compare_report_section
 
     say("comparing Eq. (1) with rival laws (granlog.compare_laws)")
     lg2 = ds2.sel(time=setup.log_times)

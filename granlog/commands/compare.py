@@ -60,12 +60,8 @@ def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
     from pathlib import Path
 
     from .. import compare_laws, open_archive, to_netcdf
-    from ..fit.compare_report import (
-        compare_table,
-        parameter_table,
-        plot_compare,
-        plot_compare_profiles,
-    )
+    from ..fit.compare_report import compare_table, parameter_table
+    from ..plotting import plot_compare, plot_compare_profiles
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

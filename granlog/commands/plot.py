@@ -24,7 +24,7 @@ def add_arguments(p):
 def main(args):
     from .. import fit_profile, open_archive
     from ..errors import ArchiveError, SceneError
-    from ..plot import plot_run
+    from ..plotting import plot_run
 
     try:
         ds = open_archive(args.run, kind="run")

@@ -1,0 +1,570 @@
+"""granlog's figures: one figure helper and every figure of the package's commands.
+
+matplotlib is an optional extra (``pip install 'granlog[plot]'``). It is imported
+inside the functions that draw, never at import time; without it, :func:`figure` (the
+one way a figure is made here) raises :class:`MissingPlotExtraError`, which names the
+extra. Figures are :class:`matplotlib.figure.Figure` objects built directly (no pyplot,
+no backend switching): they work headless and inside notebooks alike.
+
+* :func:`figure`, :func:`save`: make a figure, write it as PNG;
+* in the style of the paper: :func:`plot_profiles` (Fig. 1, density profiles at three
+  times), :func:`plot_density` (Fig. 2, rho(t) since the origin on a log time axis with
+  the fitted Eq. (1), and the residuals), :func:`plot_profile_fits` (Fig. 3, profiles
+  of the particle phase with the fitted Eq. (13)) and :func:`plot_run` (all that apply
+  to a run, written as PNG files; ``granlog plot``);
+* law comparisons (:func:`granlog.compare_laws`, ``granlog compare``):
+  :func:`plot_compare` (the data with every fitted law, and the residuals on a log time
+  axis, one column per window) and :func:`plot_compare_profiles` (the same for the
+  profile laws, over z).
+
+The stress suite draws its figures with :func:`figure` and :func:`save` too
+(:mod:`granlog.studies.stress.plots`).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import xarray as xr
+
+from .errors import GranlogError
+from .fit.knight import fit_knight
+from .fit.profile import fit_profile
+from .initial import uniform_profile
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "MissingPlotExtraError",
+    "LAW_STYLE",
+    "figure",
+    "save",
+    "initial_state",
+    "plot_profiles",
+    "plot_density",
+    "plot_profile_fits",
+    "plot_run",
+    "plot_compare",
+    "plot_compare_profiles",
+]
+
+#: A path a figure can be written to (None: do not write).
+PathLike = str | os.PathLike[str]
+
+#: Colour and label of each law in the comparison figures.
+LAW_STYLE: dict[str, tuple[str, str]] = {
+    "knight": ("C3", "Eq. (1) Knight"),
+    "two_exp": ("C0", "two exponentials"),
+    "power": ("C1", "power law"),
+    "stretched": ("C2", "stretched exp."),
+    "asymptotic": ("C4", "Eq. (30)"),
+    "implicit": ("C5", "Eq. (28)"),
+    "step": ("C3", "step Eq. (14)+(13)"),
+    "fermi_dirac": ("C0", "Fermi-Dirac"),
+}
+
+
+class MissingPlotExtraError(GranlogError, ImportError):
+    """matplotlib is not installed: granlog's figures need the ``plot`` extra."""
+
+
+# --------------------------------------------------------------------------- helpers
+def figure(*, figsize: tuple[float, float], layout: str = "constrained") -> Figure:
+    """A new :class:`matplotlib.figure.Figure` (no pyplot), the one way figures are made.
+
+    Parameters
+    ----------
+    figsize : (float, float)
+        Width and height in inches.
+    layout : str
+        matplotlib layout engine (default ``"constrained"``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Add axes with ``fig.subplots(...)``.
+
+    Raises
+    ------
+    MissingPlotExtraError
+        matplotlib is not installed (``pip install 'granlog[plot]'``).
+    """
+    try:
+        from matplotlib.figure import Figure
+    except ImportError as exc:
+        raise MissingPlotExtraError(
+            f"granlog's figures need matplotlib, which is not installed ({exc}): "
+            "pip install 'granlog[plot]'") from exc
+    return Figure(figsize=figsize, layout=layout)
+
+
+def save(fig: Figure, path: PathLike | None, *, dpi: int = 120) -> Figure:
+    """Write ``fig`` to ``path`` (PNG by the suffix) unless ``path`` is None.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or Path, optional
+    dpi : int
+        Resolution (120: the paper-style figures; the comparison and stress figures
+        use 110).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig``, for chaining.
+    """
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig
+
+
+def _seed_index(ds: xr.Dataset, seed: int | None) -> dict[str, int]:
+    if "seed" not in ds.dims:
+        return {}
+    if seed is None:
+        return {"seed": 0}
+    return {"seed": int(np.flatnonzero(ds["seed"].values == seed)[0])}
+
+
+def _seed_label(ds: xr.Dataset, seed: int | None) -> str:
+    if "seed" not in ds.dims:
+        return ""
+    return f"seed {int(ds['seed'].values[_seed_index(ds, seed)['seed']])}"
+
+
+def initial_state(ds: xr.Dataset, seed: int | None = None) -> np.ndarray | None:
+    """The initial profile of a run (regenerated from its scene), or None.
+
+    Only for ``initial = "uniform"`` runs that did not start from an archive: the
+    profile is ``numpy.random.default_rng(seed).uniform(low, high, L)``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    seed : int, optional
+        Seed label (default: the first seed of the run).
+
+    Returns
+    -------
+    numpy.ndarray or None
+        Shape (L,).
+    """
+    if ds.attrs.get("initial") != "uniform" or ds.attrs.get("start_from", "none") != "none":
+        return None
+    s = int(ds["seed"].values[_seed_index(ds, seed)["seed"]]) if "seed" in ds.dims else 0
+    return uniform_profile(s, int(ds.sizes["z"]), float(ds.attrs["low"]),
+                           float(ds.attrs["high"]))
+
+
+# --------------------------------------------------------------------------- the paper's
+def plot_profiles(ds: xr.Dataset, *, seed: int | None = None,
+                  times: Sequence[float] | None = None, path: PathLike | None = None
+                  ) -> Figure:
+    """Fig. 1: density profiles rho(z) at three times.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run with profiles (``rho``).
+    seed : int, optional
+        Seed to draw (default: the first).
+    times : sequence of float, optional
+        Output times (relative to the origin). Default: for ``origin = "gap"`` runs the
+        initial state (regenerated), the origin (time 0) and the last time, as the
+        paper's panels (a)-(c); otherwise the first, a middle and the last time.
+    path : str or Path, optional
+        Write the figure there (PNG).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if "rho" not in ds:
+        raise ValueError("the run holds no profiles (run with profiles = true)")
+    sel = _seed_index(ds, seed)
+    one = ds.isel(sel)
+    t0 = float(one["t_origin"]) if "t_origin" in one else 0.0
+    z = ds["z"].values
+    panels = []
+    if times is None:
+        if "t_origin" in one:
+            init = initial_state(ds, seed)
+            if init is not None:
+                panels.append(("initial state, t = 0", init))
+            panels.append((f"origin, t = {t0:g} (gap {float(one['gap'].isel(time=0)):.2f})",
+                           one["rho"].isel(time=0).values))
+            panels.append((f"t = {t0 + float(ds['time'][-1]):g}",
+                           one["rho"].isel(time=-1).values))
+        else:
+            tt = ds["time"].values
+            for k in (0, len(tt) // 2, len(tt) - 1):
+                panels.append((f"t = {tt[k] + t0:g}", one["rho"].isel(time=k).values))
+    else:
+        for t in times:
+            panels.append((f"t = {t + t0:g}", one["rho"].sel(time=t).values))
+    fig = figure(figsize=(4.0 * len(panels), 3.4))
+    axes = fig.subplots(1, len(panels), sharey=True, squeeze=False)[0]
+    for k, (ax, (title, rho)) in enumerate(zip(axes, panels, strict=True)):
+        ax.plot(z, rho, lw=0.6, color="k")
+        ax.set_title(f"({chr(97 + k)}) {title}", fontsize=9)
+        ax.set_xlabel("z")
+        ax.set_xlim(0, z[-1] + 1)
+        ax.set_ylim(-0.02, 1.05)
+    axes[0].set_ylabel(r"$\rho(z, t)$")
+    fig.suptitle(f"density profiles, L = {ds.sizes['z']}, gamma = {ds.attrs.get('gamma')}, "
+                 f"D = {ds.attrs.get('D')}, {_seed_label(ds, seed)}", fontsize=10)
+    return save(fig, path)
+
+
+def plot_density(ds: xr.Dataset, fits: xr.Dataset | None = None, *, seed: int | None = None,
+                 path: PathLike | None = None, times: Sequence[float] | np.ndarray | None = None,
+                 reference: Mapping[str, Any] | None = None) -> Figure:
+    """Fig. 2: rho(t) since the origin, log time axis, with the fitted Eq. (1).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    fits : xarray.Dataset, optional
+        Its Knight fits (:func:`granlog.fit_knight`); fitted here when not given.
+    seed : int, optional
+        Seed whose data points and fit are drawn (default: the first); the other
+        seeds are drawn as thin lines.
+    path : str or Path, optional
+        Write the figure there (PNG).
+    times : sequence of float, optional
+        Output times drawn as points (default: all).
+    reference : dict, optional
+        Parameters of Eq. (1) drawn as a dashed reference curve (e.g. the paper's fit),
+        with an optional ``"label"`` entry.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .fit.models import knight  # loads lmfit
+
+    if fits is None:
+        fits = fit_knight(ds)
+    sel = _seed_index(ds, seed)
+    d = ds if times is None else ds.sel(time=np.asarray(times, dtype=np.float64))
+    t = d["time"].values
+    pos = t > 0
+    fig = figure(figsize=(6.0, 5.0))
+    ax, rax = fig.subplots(2, 1, sharex=True, height_ratios=(3, 1))
+    if "seed" in ds.dims:
+        for k in range(ds.sizes["seed"]):
+            if k != sel.get("seed"):
+                ax.plot(t[pos], d["density"].isel(seed=k).values[pos], lw=0.5, color="0.7")
+    y = d["density"].isel(sel).values
+    ax.plot(t[pos], y[pos], "o", ms=3, mfc="none", color="k", label=f"lattice model, "
+            f"{_seed_label(ds, seed) or 'data'}")
+    f = fits.isel(sel) if "seed" in fits.dims else fits
+    tt = np.geomspace(max(t[pos].min(), 1e-3), t.max(), 400)
+    if bool(f["success"]):
+        v = dict(zip([str(p) for p in f["param"].values], f["value"].values, strict=True))
+        ax.plot(tt, knight(tt, **v), "-", color="C3", lw=1.2,
+                label="Eq. (1): " + ", ".join(
+                    f"{k} = {val:.6g}" for k, val in v.items()).replace("delta_rho_inf",
+                                                                         "δρ∞"))
+        rax.plot(t[pos], y[pos] - knight(t[pos], **v), "o", ms=2.5, color="C3")
+        lo, hi = fits.attrs.get("t_min", np.nan), fits.attrs.get("t_max", np.nan)
+        for edge in (lo, hi):
+            if np.isfinite(edge) and edge > 0:
+                ax.axvline(edge, color="0.5", lw=0.5, ls=":")
+    else:
+        ax.text(0.02, 0.9, f"fit failed: {f['message'].item()}", transform=ax.transAxes,
+                fontsize=7, color="C3")
+    if reference is not None:
+        ref = dict(reference)
+        label = ref.pop("label", "reference")
+        ax.plot(tt, knight(tt, **ref), "--", color="C0", lw=1.0, label=label)
+    rax.axhline(0.0, color="0.5", lw=0.5)
+    ax.set_xscale("log")
+    ax.set_ylabel(r"$\rho(t)$")
+    ax.legend(fontsize=6.5, loc="upper left")
+    rax.set_xlabel("t since the origin" if "t_origin" in ds else "t")
+    rax.set_ylabel("residual")
+    ax.set_title(f"average density, L = {ds.sizes.get('z', ds.attrs.get('L'))}, gamma = "
+                 f"{ds.attrs.get('gamma')}, D = {ds.attrs.get('D')}", fontsize=10)
+    return save(fig, path)
+
+
+def plot_profile_fits(ds: xr.Dataset, fits: xr.Dataset | None = None, *,
+                      seed: int | None = None,
+                      times: Sequence[float] | np.ndarray | None = None,
+                      path: PathLike | None = None,
+                      reference: Mapping[float, Mapping[str, float]] | None = None) -> Figure:
+    """Fig. 3: particle-phase profiles with the fitted Eq. (13).
+
+    Data points are drawn for z <= b (the void phase is not plotted); filled points
+    are the fitted sites, open ones the sites left out (z = 1, the top of the
+    particle phase); the curve is Eq. (13) with the fitted parameters.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run with profiles.
+    fits : xarray.Dataset, optional
+        Its profile fits (:func:`granlog.fit_profile`); fitted here when not given
+        (at ``times``, default: the last two output times).
+    seed : int, optional
+        Seed to draw (default: the first).
+    times : sequence of float, optional
+        Times to draw (default: those of ``fits``).
+    path : str or Path, optional
+        Write the figure there (PNG).
+    reference : dict, optional
+        ``{time: {"rho_1": ..., "s": ..., "beta": ...}}`` drawn as dashed curves (e.g.
+        the paper's fits), times as in the run's ``time`` coordinate.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .fit.models import profile_law  # loads lmfit
+
+    if fits is None:
+        if times is None:
+            times = ds["time"].values[-2:]
+        fits = fit_profile(ds, times=times)
+    times = fits["time"].values if times is None else np.atleast_1d(times)
+    sel = _seed_index(ds, seed)
+    fig = figure(figsize=(6.0, 4.2))
+    ax = fig.subplots()
+    t0 = float(ds["t_origin"].isel(sel)) if "t_origin" in ds else 0.0
+    span = []
+    for k, t in enumerate(times):
+        prof = ds["rho"].isel(sel).sel(time=t).values
+        b = int(ds["interface"].isel(sel).sel(time=t))
+        f = fits.isel(sel).sel(time=t) if "seed" in fits.dims else fits.sel(time=t)
+        z = np.arange(1, b + 1)
+        lo, hi = f["z_first"].item(), f["z_last"].item()
+        fitted = (z >= lo) & (z <= hi) if np.isfinite(lo) else np.zeros(b, bool)
+        color = f"C{k}"
+        ax.plot(z[fitted], prof[:b][fitted], "o", ms=2, color=color,
+                label=f"t = {t + t0:g}" + (" (from the start)" if t0 == 0 else ""))
+        ax.plot(z[~fitted], prof[:b][~fitted], "o", ms=3, mfc="none", color=color)
+        if fitted.any():
+            span += [prof[:b][fitted].min(), prof[:b][fitted].max()]
+        if bool(f["success"]):
+            v = dict(zip([str(p) for p in f["param"].values], f["value"].values, strict=True))
+            zz = np.linspace(1, b, 400)
+            ax.plot(zz, profile_law(zz, **v), "-", lw=1, color="k",
+                    label="Eq. (13), this fit" if k == 0 else None)
+        if reference is not None and float(t) in reference:
+            zz = np.linspace(1, b, 400)
+            ax.plot(zz, profile_law(zz, **reference[float(t)]), "--", lw=1, color="C3",
+                    label="Eq. (13), paper's parameters" if k == 0 else None)
+            ax.text(0.02, 0.04 + 0.06 * k, f"t = {t + t0:g}: ρ1 = {v['rho_1']:.6g}, "
+                    f"s = {v['s']:.5g}, β = {v['beta']:.5g}", transform=ax.transAxes,
+                    fontsize=7, color=color)
+    if span:  # zoom on the particle phase; left-out sites may fall off the frame
+        lo, hi = min(span), max(span)
+        pad = 0.15 * (hi - lo) + 1e-4
+        ax.set_ylim(lo - pad, hi + pad)
+    ax.set_xlabel("z (open: sites left out of the fit)")
+    ax.set_ylabel(r"$\rho_p(z, t)$")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"particle-phase profiles and Eq. (13), gamma = {ds.attrs.get('gamma')}, "
+                 f"{_seed_label(ds, seed)}", fontsize=10)
+    return save(fig, path)
+
+
+def plot_run(ds: xr.Dataset, out_dir: PathLike, *, knight: xr.Dataset | None = None,
+             profile: xr.Dataset | None = None, seed: int | None = None, prefix: str = ""
+             ) -> list[Path]:
+    """Write every figure that applies to a run: PNG files in ``out_dir``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    out_dir : str or Path
+        Output folder (created).
+    knight, profile : xarray.Dataset, optional
+        Its Knight and profile fits (made here when not given).
+    seed : int, optional
+        Seed to draw (default: the first).
+    prefix : str
+        Prefix of the file names.
+
+    Returns
+    -------
+    list of Path
+        ``density.png`` (always), ``profiles.png`` and ``profile-fits.png`` (runs with
+        profiles).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    p = out / f"{prefix}density.png"
+    plot_density(ds, knight, seed=seed, path=p)
+    paths.append(p)
+    if "rho" in ds:
+        p = out / f"{prefix}profiles.png"
+        plot_profiles(ds, seed=seed, path=p)
+        paths.append(p)
+        p = out / f"{prefix}profile-fits.png"
+        plot_profile_fits(ds, profile, seed=seed, path=p)
+        paths.append(p)
+    return paths
+
+
+# --------------------------------------------------------------------------- comparisons
+def _extra_index(res: xr.Dataset, seed: int) -> dict[str, int]:
+    """Positions selecting one member of the non-fitted, non-seed dims (first of each)."""
+    idx = {d: 0 for d in res["rms"].dims if d not in ("law", "window", "time", "seed")}
+    if "seed" in res.dims:
+        idx["seed"] = seed
+    return idx
+
+
+def _setting(res: xr.Dataset) -> str:
+    return ", ".join(f"{k} = {res.attrs[f'source_{k}']}" for k in ("L", "gamma", "D")
+                     if f"source_{k}" in res.attrs)
+
+
+def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, *,
+                 seed: int = 0, variable: str = "density") -> Figure:
+    """Data with every fitted law, and the residuals on a log time axis.
+
+    One column per fit window. Top: ``variable`` of seed number ``seed`` (position)
+    and each law's fit over the window (dashed: the fit was flagged). Bottom: the
+    residuals data - law of every seed (symmetric-log axis, linear within twice the
+    best law's RMS, so that laws a thousand times apart stay readable).
+
+    Parameters
+    ----------
+    res : xarray.Dataset
+        A :func:`granlog.compare_laws` result of relaxation laws.
+    ds : xarray.Dataset
+        The run it was fitted to.
+    path : str or Path, optional
+        Write the figure there (PNG).
+    seed : int
+        Position of the seed drawn in the data panels.
+    variable : str
+        The fitted variable of ``ds``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .fit.compare import law_curve  # loads lmfit
+
+    nw = res.sizes.get("window", 1)
+    fig = figure(figsize=(3.6 * nw + 0.6, 6.4))
+    axes = fig.subplots(2, nw, squeeze=False, sharex="col")
+    y = ds[variable]
+    t = ds["time"].values.astype(float)
+    seeds = range(res.sizes["seed"]) if "seed" in res.dims else [None]
+    extra = {d: 0 for d in y.dims if d not in ("time", "seed")}
+    for w in range(nw):
+        top, bot = axes[0, w], axes[1, w]
+        keep = (t >= res["window_t_min"].values[w]) & (t <= res["window_t_max"].values[w])
+        keep &= t > 0
+        tw = t[keep]
+        y0 = y.isel(**extra, **({"seed": seed} if "seed" in y.dims else {})).values[keep]
+        top.plot(tw, y0, "k.", ms=3, label="data" + (f" (seed {int(ds['seed'][seed])})"
+                                                    if "seed" in y.dims else ""))
+        for j, law in enumerate(res["law"].values):
+            law = str(law)
+            color, label = LAW_STYLE.get(law, (f"C{j}", law))
+            for s in seeds:
+                idx = {"window": w, **_extra_index(res, s if s is not None else 0)}
+                if s is None:
+                    idx.pop("seed", None)
+                ok = bool(res["success"].sel(law=law).isel(idx))
+                curve = law_curve(res, law, tw, **idx)
+                if not np.all(np.isfinite(curve)):
+                    continue
+                ys = y.isel(**extra, **({"seed": s} if s is not None else {})).values[keep]
+                bot.plot(tw, ys - curve, color=color, lw=0.8, ls="-" if ok else "--",
+                         label=label if s in (0, None) else None)
+                if s in (seed, None):
+                    top.plot(tw, curve, color=color, lw=1.2, ls="-" if ok else "--",
+                             label=label + ("" if ok else " (flagged)"))
+        top.set_xscale("log")
+        bot.set_xscale("log")
+        rw = res["rms"].isel(window=w) if "window" in res["rms"].dims else res["rms"]
+        best = rw.median([d for d in rw.dims if d != "law"]).min() if rw.ndim > 1 else rw.min()
+        lin = float(best) if np.isfinite(best) else 1e-6
+        bot.set_yscale("symlog", linthresh=max(2.0 * lin, 1e-9))
+        bot.axhline(0.0, color="0.5", lw=0.5)
+        top.set_title(str(res["window_label"].values[w]) if "window_label" in res.coords
+                      else "", fontsize=10)
+        bot.set_xlabel("t (since the origin)")
+        if w == 0:
+            top.set_ylabel(r"$\rho(t)$")
+            bot.set_ylabel("data - law")
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"Which law? {_setting(res)}", fontsize=11)
+    return save(fig, path, dpi=110)
+
+
+def plot_compare_profiles(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, *,
+                          seed: int = 0) -> Figure:
+    """Profiles rho(z) with every fitted profile law, and the residuals, per time.
+
+    Parameters
+    ----------
+    res : xarray.Dataset
+        A :func:`granlog.compare_laws` result of profile laws.
+    ds : xarray.Dataset
+        The run (with profiles) it was fitted to.
+    path : str or Path, optional
+        Write the figure there (PNG).
+    seed : int
+        Position of the seed drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .fit.compare import law_curve  # loads lmfit
+
+    times = res["time"].values if "time" in res.dims else [None]
+    fig = figure(figsize=(4.2 * len(times) + 0.6, 6.0))
+    axes = fig.subplots(2, len(times), squeeze=False, sharex="col")
+    z = ds["z"].values.astype(float)
+    for i, tt in enumerate(times):
+        top, bot = axes[0, i], axes[1, i]
+        sel = {"seed": seed} if "seed" in ds["rho"].dims else {}
+        prof = ds["rho"].isel(**sel).sel(time=tt).values if tt is not None else \
+            ds["rho"].isel(**sel).values
+        b = int(np.max(z[prof > float(ds.attrs.get("interface_threshold", 1e-6))]))
+        zr = z[: min(len(z), b + 10)]
+        top.plot(zr, prof[: len(zr)], "k.", ms=2, label="data")
+        for j, law in enumerate(res["law"].values):
+            law = str(law)
+            color, label = LAW_STYLE.get(law, (f"C{j}", law))
+            idx = {"time": i} if tt is not None else {}
+            if "seed" in res.dims:
+                idx["seed"] = seed
+            curve = law_curve(res, law, zr, **idx)
+            if not np.all(np.isfinite(curve)):
+                continue
+            top.plot(zr, curve, color=color, lw=1.0, label=label)
+            bot.plot(zr, prof[: len(zr)] - curve, color=color, lw=0.8)
+        lo = np.nanmin(prof[: max(b - 3, 1)])
+        top.set_ylim(lo - 0.02, min(1.0, np.nanmax(prof)) + 0.01)
+        top.set_title(f"t = {tt:g}" if tt is not None else "", fontsize=10)
+        bot.set_yscale("symlog", linthresh=1e-4)
+        bot.axhline(0.0, color="0.5", lw=0.5)
+        bot.set_xlabel("z")
+        if i == 0:
+            top.set_ylabel(r"$\rho(z)$")
+            bot.set_ylabel("data - law")
+    axes[0, 0].legend(fontsize=7, loc="lower left")
+    setting = _setting(res)
+    fig.suptitle(f"Profile laws, {setting}, seed {int(ds['seed'][seed])}"
+                 if "seed" in ds.dims else f"Profile laws, {setting}", fontsize=11)
+    return save(fig, path, dpi=110)
