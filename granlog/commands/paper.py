@@ -2,7 +2,7 @@
 
 Simulates the settings of the paper's Figs. 1-3, archives the runs, fits Eq. (1) and
 Eq. (13) per seed, draws the three figures and writes ``DIR/report.md`` with the
-fitted parameters next to the published ones (see :mod:`granlog.paper`).
+fitted parameters next to the published ones (see :mod:`granlog.studies.paper`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ def add_arguments(p):
 
 def main(args):
     from ..errors import SceneError
-    from ..paper import reproduce_paper
+    from ..studies.paper import reproduce_paper
 
     if args.seeds < 1:
         raise SceneError(f"--seeds {args.seeds}: need at least 1")

@@ -1,6 +1,7 @@
-"""The paper reproduction: simulate, archive, fit and plot Figs. 1-3, write a report.
+"""The paper study: simulate, archive, fit and plot Figs. 1-3 of Peng & Ohta, write a report.
 
-:func:`reproduce_paper` runs the two settings of the paper with the map Eq. (10):
+:func:`reproduce_paper` (what ``granlog paper`` and ``make demo`` run) simulates the two
+settings of the paper with the map Eq. (10):
 
 * Figs. 1 and 2: L = 1024, gamma = 1, D = 1, uniform initial densities on [0, 1], the
   clock started per seed when the interface gap first reaches 0.8 (the paper's
@@ -10,8 +11,10 @@
   initial configuration", so there is no gap origin here).
 
 It fits Eq. (1) per seed to rho(t) and Eq. (13) per seed to the particle-phase
-profiles, writes the archives, three PNG figures in the paper's style and
-``report.md``: the fitted parameters with their errors next to the published ones.
+profiles, compares Eq. (1) with its rival laws (:func:`granlog.fit.compare.compare_laws`)
+on the Fig. 2 run, writes the archives, three PNG figures in the paper's style, the
+comparison figure and ``report.md``: the fitted parameters with their errors next to
+the published ones.
 
 Sampling of Fig. 2. The paper does not say at which times rho(t) was sampled for its
 fit. The run keeps two sets of output times: 60 log-spaced times (for the figure on a
@@ -23,12 +26,27 @@ of the fit to sampling and window.
 
 from __future__ import annotations
 
-import sys
 import time as _time
 from dataclasses import dataclass, field
+from importlib.resources import files
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import xarray as xr
+
+from .._version import __version__
+from ..api import run
+from ..archive import to_netcdf
+from ..fit.compare import compare_laws
+from ..fit.compare_report import compare_report_section
+from ..fit.knight import fit_knight
+from ..fit.profile import fit_profile
+from ..fit.report import format_value, text_report
+from ..fit.summary import ensemble_summary
+from ..plotting import plot_compare, plot_density, plot_profile_fits, plot_profiles
+from ..progress import status
+from ..scene import Scene, log_times
 
 __all__ = [
     "PAPER_FIG2",
@@ -42,30 +60,48 @@ __all__ = [
 ]
 
 #: Published fit of Fig. 2 (Eq. (1)), L = 1024, gamma = 1, D = 1.
-PAPER_FIG2 = {"rho_inf": 0.989749, "delta_rho_inf": 0.150325, "G": 0.230741, "tau": 806.443}
+PAPER_FIG2: dict[str, float] = {"rho_inf": 0.989749, "delta_rho_inf": 0.150325,
+                                "G": 0.230741, "tau": 806.443}
 #: Published fits of Fig. 3 (Eq. (13)), gamma = 1.8, at t = 10240 and 102400 from the start.
-PAPER_FIG3 = {
+PAPER_FIG3: dict[float, dict[str, float]] = {
     10240.0: {"rho_1": 0.960768, "s": 5.35083e-4, "beta": 2.15145},
     102400.0: {"rho_1": 0.967761, "s": 5.99141e-4, "beta": 1.8166},
 }
 #: The origin of the paper's Fig. 1(b): the gap reaches 0.8 at t = 1136.
 PAPER_ORIGIN = 1136.0
 
+#: ``{label: (fits, summary)}`` of several fits of one run.
+Variants = dict[Any, tuple[xr.Dataset, xr.Dataset]]
+
 
 @dataclass
 class PaperSetup:
-    """The two scenes of the reproduction and how Fig. 2 is sampled."""
+    """The two scenes of the reproduction and how Fig. 2 is sampled.
 
-    fig2: object
-    fig3: object
+    Attributes
+    ----------
+    fig2, fig3 : Scene
+        The scenes of Figs. 1-2 and of Fig. 3, with their output times.
+    log_times, linear_times : numpy.ndarray
+        The two samplings of Fig. 2 (both are output times of ``fig2``).
+    fig3_times : tuple of float
+        The profile times of Fig. 3 (from the start).
+    quick : bool
+        The small setting of ``--quick``.
+    reference3 : dict
+        The published Fig. 3 fits at ``fig3_times`` (empty in quick mode).
+    """
+
+    fig2: Scene
+    fig3: Scene
     log_times: np.ndarray
     linear_times: np.ndarray
-    fig3_times: tuple
+    fig3_times: tuple[float, ...]
     quick: bool = False
-    reference3: dict = field(default_factory=dict)
+    reference3: dict[float, dict[str, float]] = field(default_factory=dict)
 
 
-def paper_setup(*, quick=False, seeds=4):
+def paper_setup(*, quick: bool = False, seeds: int = 4) -> PaperSetup:
     """The scenes of the paper's settings (``quick``: L = 256, short times, for tests).
 
     Parameters
@@ -80,10 +116,6 @@ def paper_setup(*, quick=False, seeds=4):
     -------
     PaperSetup
     """
-    from importlib.resources import files
-
-    from .scene import Scene, log_times
-
     base = files("granlog") / "scenes"
     fig2 = Scene.from_toml(str(base / "paper_fig2.toml"))
     fig3 = Scene.from_toml(str(base / "paper_fig3.toml"))
@@ -103,14 +135,21 @@ def paper_setup(*, quick=False, seeds=4):
                       quick=quick, reference3=ref3)
 
 
-def knight_variants(ds, setup):
+def knight_variants(ds: xr.Dataset, setup: PaperSetup) -> Variants:
     """Knight fits of one run under several samplings and windows.
 
-    Returns a dict ``label -> (fits, summary)``; the first entry is the headline fit
-    (equally spaced times from the origin to t_max).
-    """
-    from .fit import ensemble_summary, fit_knight
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The Fig. 2 run of ``setup``.
+    setup : PaperSetup
 
+    Returns
+    -------
+    dict
+        ``label -> (fits, summary)``; the first entry is the headline fit (equally
+        spaced times from the origin to t_max), the second the log-spaced one.
+    """
     t_max = float(setup.fig2.t_max)
     lg = ds.sel(time=setup.log_times)
     lin = ds.sel(time=setup.linear_times)
@@ -129,14 +168,27 @@ def knight_variants(ds, setup):
     return out
 
 
-def profile_variants(ds, times, z_mins=(2, 1, 3, 5)):
+def profile_variants(ds: xr.Dataset, times: tuple[float, ...] | list[float],
+                     z_mins: tuple[int, ...] = (2, 1, 3, 5)) -> Variants:
     """Profile fits of one run with several lowest sites ``z_min`` (top_exclude = 3).
 
-    Returns a dict ``z_min -> (fits, summary)``; Eq. (13) does not describe the few
-    sites next to the wall, so the fitted s and beta depend on where the fit starts.
-    """
-    from .fit import ensemble_summary, fit_profile
+    Eq. (13) does not describe the few sites next to the wall, so the fitted s and
+    beta depend on where the fit starts.
 
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run with profiles (the Fig. 3 run).
+    times : sequence of float
+        Profile times to fit.
+    z_mins : tuple of int
+        Lowest sites fitted, one fit each (the first is the default rule).
+
+    Returns
+    -------
+    dict
+        ``z_min -> (fits, summary)``.
+    """
     out = {}
     for z0 in z_mins:
         fits = fit_profile(ds, times=list(times), z_min=z0)
@@ -144,9 +196,7 @@ def profile_variants(ds, times, z_mins=(2, 1, 3, 5)):
     return out
 
 
-def _profile_variants_table(variants, ref):
-    from .fit.report import format_value
-
+def _profile_variants_table(variants: Variants, ref: dict[float, dict[str, float]]) -> str:
     lines = ["| t | sites | rho_1 | s | beta | fits ok |", "|---|---|---|---|---|---|"]
     first = next(iter(variants.values()))[0]
     for t in first["time"].values:
@@ -164,18 +214,11 @@ def _profile_variants_table(variants, ref):
     return "\n".join(lines)
 
 
-def _log(msg, t0):
-    print(f"[granlog paper {_time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr,
-          flush=True)
-
-
-def _rel(a, b):
+def _rel(a: float, b: float) -> float:
     return (a - b) / abs(b) if b else np.nan
 
 
-def _fig2_table(fits, summary, ref):
-    from .fit.report import format_value
-
+def _fig2_table(fits: xr.Dataset, summary: xr.Dataset, ref: dict[str, float]) -> str:
     v0 = fits.isel(seed=0)
     lines = [
         f"| parameter | paper | mean ± sem over {int(summary['n_fits'])} seeds | seed std | "
@@ -195,9 +238,7 @@ def _fig2_table(fits, summary, ref):
     return "\n".join(lines)
 
 
-def _variants_table(variants, ref):
-    from .fit.report import format_value
-
+def _variants_table(variants: Variants, ref: dict[str, float]) -> str:
     params = list(ref)
     lines = ["| sampling and window | " + " | ".join(params) + " | fits ok |",
              "|---|" + "---|" * (len(params) + 1)]
@@ -210,9 +251,8 @@ def _variants_table(variants, ref):
     return "\n".join(lines)
 
 
-def _fig3_table(fits, summary, ref):
-    from .fit.report import format_value
-
+def _fig3_table(fits: xr.Dataset, summary: xr.Dataset,
+                ref: dict[float, dict[str, float]]) -> str:
     lines = [f"| t (from the start) | parameter | paper | mean ± sem over "
              f"{int(summary['n_fits'])} seeds | seed std | fit of the seed-averaged profile | "
              "mean vs paper |",
@@ -233,22 +273,25 @@ def _fig3_table(fits, summary, ref):
     return "\n".join(lines)
 
 
-def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
-    """Reproduce Figs. 1-3 of the paper: simulate, archive, fit, plot, report.
+def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
+                    progress: bool | None = True) -> dict[str, Any]:
+    """Reproduce Figs. 1-3 of the paper: simulate, archive, fit, compare, plot, report.
 
     Parameters
     ----------
     out_dir : str or Path
         Output folder (created): ``fig2-run.nc``, ``fig3-run.nc`` (runs),
         ``fig2-knight.nc`` (Eq. (1), equally spaced times), ``fig2-knight-log.nc``
-        (log-spaced times), ``fig3-profile.nc`` (Eq. (13)), ``fig1-profiles.png``,
-        ``fig2-density.png``, ``fig3-profiles.png``, ``fits.txt`` and ``report.md``.
+        (log-spaced times), ``fig3-profile.nc`` (Eq. (13)), ``fig2-compare.nc`` (Eq. (1)
+        against its rival laws), ``fig1-profiles.png``, ``fig2-density.png``,
+        ``fig3-profiles.png``, ``laws-fig2.png``, ``fits.txt`` and ``report.md``.
     quick : bool
         Small lattice and short runs (seconds), for tests.
     seeds : int
         Seeds per setting (default 4).
-    progress : bool
-        Progress bars for the runs and one line per stage on stderr.
+    progress : bool, optional
+        Progress bars for the runs and one status line per stage on stderr
+        (:mod:`granlog.progress`; None: when stderr is a terminal).
 
     Returns
     -------
@@ -257,18 +300,15 @@ def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
         ``knight_summary``, ``variants``, ``profile``, ``profile_summary``,
         ``profile_variants``), and ``seconds``.
     """
-    from . import __version__, fit_profile, run, to_netcdf
-    from .fit import ensemble_summary
-    from .fit.report import text_report
-    from .plotting import plot_compare, plot_density, plot_profile_fits, plot_profiles
-
     t0 = _time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     setup = paper_setup(quick=quick, seeds=seeds)
-    say = (lambda msg: _log(msg, t0)) if progress else (lambda msg: None)
-    paths = {}
 
+    def say(msg: str) -> None:
+        status(f"[granlog paper {_time.perf_counter() - t0:6.1f} s] {msg}", progress)
+
+    paths: dict[str, Path] = {}
     s2 = setup.fig2
     say(f"Figs. 1-2: map Eq. (10), L = {s2.L}, gamma = {s2.gamma}, D = {s2.D}, "
         f"{s2.n_seeds} seeds, origin at gap {s2.gap_threshold}, t = 0 .. {s2.t_max:g}")
@@ -306,10 +346,7 @@ def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
     paths["fig3"] = out / "fig3-profiles.png"
     plot_profile_fits(ds3, prof, path=paths["fig3"], reference=setup.reference3 or None)
 
-    # issue 9: Eq. (1) against its rivals on the Fig. 2 run (log-spaced times)
-    from .fit.compare import compare_laws
-    from .fit.compare_report import compare_report_section
-
+    # Eq. (1) against its rivals on the Fig. 2 run (log-spaced times)
     say("comparing Eq. (1) with rival laws (granlog.compare_laws)")
     lg2 = ds2.sel(time=setup.log_times)
     cmp2 = compare_laws(lg2, restarts=1)
@@ -332,8 +369,9 @@ def reproduce_paper(out_dir, *, quick=False, seeds=4, progress=True):
             "seconds": seconds}
 
 
-def _report(setup, ds2, ds3, knight, ksum, variants, prof, psum, pvariants, seconds,
-            version):
+def _report(setup: PaperSetup, ds2: xr.Dataset, ds3: xr.Dataset, knight: xr.Dataset,
+            ksum: xr.Dataset, variants: Variants, prof: xr.Dataset, psum: xr.Dataset,
+            pvariants: Variants, seconds: float, version: str) -> str:
     s2, s3 = setup.fig2, setup.fig3
     t_or = ds2["t_origin"].values
     rho0 = ds2["density"].sel(time=0.0).values
