@@ -41,6 +41,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MissingPlotExtraError",
+    "PathLike",
     "LAW_STYLE",
     "figure",
     "save",

@@ -38,8 +38,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("granlog.fit",),
     ("granlog.sweep",),
     ("granlog.api", "granlog.calibrate", "granlog"),
-    ("granlog.plotting", "granlog.plot", "granlog.paper", "granlog.stress",
-     "granlog.studies", "granlog.cli", "granlog.commands"),
+    ("granlog.plotting", "granlog.studies", "granlog.cli", "granlog.commands"),
 )
 
 

@@ -1,4 +1,5 @@
-"""The stress suite (issue 8): stability bound, extremes, rounding, and ``granlog stress``."""
+"""The stress suite (granlog.studies.stress): stability bound, extremes, rounding, and
+``granlog stress``."""
 
 from __future__ import annotations
 
@@ -11,9 +12,9 @@ import pytest
 
 import granlog
 from granlog import Scene, UnstableRunError, run, stability_bound
-from granlog import stress as S
 from granlog.cli import main as cli_main
 from granlog.mobility import mobility
+from granlog.studies import stress as S
 
 
 # ----------------------------------------------------------------------------- bounds
@@ -122,7 +123,7 @@ def test_numpy_twin_matches_the_kernel(law):
 
 @pytest.mark.parametrize("law", ["exponential", "fermi"])
 def test_longdouble_reference_agrees_with_mpmath(law):
-    res = S._mpmath_check(law, 1.0, 1.0, 5, 150)
+    res = S.mpmath_check(law, 1.0, 1.0, 5, 150)
     assert res["longdouble_vs_mpmath"] < 1e-17  # ~2000 times closer than float64
     assert res["float64_vs_mpmath"] < 1e-13
 
@@ -133,7 +134,7 @@ def test_compensated_update_removes_the_mass_drift():
     out = {}
     for comp in (False, True):
         hi, lo = rho0.copy(), np.zeros_like(rho0)
-        S._twin_advance(hi, lo, 20_000, 1.0, 1.0, 0, comp)
+        S.twin_advance(hi, lo, 20_000, 1.0, 1.0, 0, comp)
         out[comp] = float(np.max(np.abs((hi.astype(np.longdouble) + lo).sum(axis=1) - B0) / B0))
     assert out[True] < 5e-17 < out[False] < 1e-13
 
@@ -192,7 +193,7 @@ def test_gamma_extremes_exponential(gamma):
         warnings.simplefilter("error")
         ds = run(Scene(L=16, gamma=gamma, D=stability_bound(gamma), seeds=2, t_max=2000,
                        n_times=5, profiles=True), progress=False)
-    ok, inv = S._invariants(ds)
+    ok, inv = S.invariants(ds)
     assert ok, inv
 
 
@@ -210,15 +211,14 @@ def test_gamma_outside_float64_range_is_refused():
 
 def test_large_lattice():
     ds = run(Scene(L=100_000, t_max=20, n_times=3), progress=False)
-    ok, inv = S._invariants(ds)
+    ok, inv = S.invariants(ds)
     assert ok, inv
 
 
 def test_ode_to_1e12():
-    row = S._ode_extreme(quick=True)
-    if row["status"] == "issue":  # the solver reaches 1e12, run() around it does not
-        pytest.xfail(row["note"])
+    row = S.ode_extreme()
     assert row["status"] == "pass", row
+    assert row["measured"]["t_reached"] >= 1e12 and row["measured"]["mass_error"] < 1e-10
 
 
 # ----------------------------------------------------------------------------- runner
@@ -239,7 +239,7 @@ def test_granlog_stress_quick(tmp_path, capsys):
     for law in ("exponential", "fermi"):
         assert res["stability"]["laws"][law]["bound_is_safe"]
         assert res["rounding"]["laws"][law]["granlog"]["mass_error"][-1] < 1e-13
-    assert [r for r in res["extremes"] if r["status"] == "fail"] == []
+    assert [r for r in res["extremes"] if r["status"] != "pass"] == []
     assert res["wall_s"] < 120
 
 

@@ -14,7 +14,7 @@ def add_arguments(p):
 
 
 def main(args):
-    from ..stress import run_stress
+    from ..studies.stress import run_stress
 
     res = run_stress(args.output, quick=args.quick)
     counts = {}
@@ -25,7 +25,7 @@ def main(args):
                       for law, r in res["stability"]["laws"].items()))
     print("extremes: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
     for row in res["extremes"]:
-        if row["status"] in ("fail", "issue"):
+        if row["status"] == "fail":
             detail = row["note"] or row["measured"]
             print(f"  {row['status']}: {row['case']} ({row['setup']}): {detail}")
     for law, r in res["rounding"]["laws"].items():
