@@ -24,9 +24,9 @@ The stress suite draws its figures with :func:`figure` and :func:`save` too
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import xarray as xr
@@ -75,14 +75,16 @@ class MissingPlotExtraError(GranlogError, ImportError):
 
 
 # --------------------------------------------------------------------------- helpers
-def figure(*, figsize: tuple[float, float], layout: str = "constrained") -> Figure:
+def figure(*, figsize: tuple[float, float],
+           layout: Literal["constrained", "compressed", "tight"] | None = "constrained"
+           ) -> Figure:
     """A new :class:`matplotlib.figure.Figure` (no pyplot), the one way figures are made.
 
     Parameters
     ----------
     figsize : (float, float)
         Width and height in inches.
-    layout : str
+    layout : {"constrained", "compressed", "tight"} or None
         matplotlib layout engine (default ``"constrained"``).
 
     Returns
@@ -422,7 +424,7 @@ def plot_run(ds: xr.Dataset, out_dir: PathLike, *, knight: xr.Dataset | None = N
 # --------------------------------------------------------------------------- comparisons
 def _extra_index(res: xr.Dataset, seed: int) -> dict[str, int]:
     """Positions selecting one member of the non-fitted, non-seed dims (first of each)."""
-    idx = {d: 0 for d in res["rms"].dims if d not in ("law", "window", "time", "seed")}
+    idx = {str(d): 0 for d in res["rms"].dims if d not in ("law", "window", "time", "seed")}
     if "seed" in res.dims:
         idx["seed"] = seed
     return idx
@@ -467,13 +469,13 @@ def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, 
     y = ds[variable]
     t = ds["time"].values.astype(float)
     seeds = range(res.sizes["seed"]) if "seed" in res.dims else [None]
-    extra = {d: 0 for d in y.dims if d not in ("time", "seed")}
+    extra: dict[Hashable, int] = {d: 0 for d in y.dims if d not in ("time", "seed")}
     for w in range(nw):
         top, bot = axes[0, w], axes[1, w]
         keep = (t >= res["window_t_min"].values[w]) & (t <= res["window_t_max"].values[w])
         keep &= t > 0
         tw = t[keep]
-        y0 = y.isel(**extra, **({"seed": seed} if "seed" in y.dims else {})).values[keep]
+        y0 = y.isel({**extra, **({"seed": seed} if "seed" in y.dims else {})}).values[keep]
         top.plot(tw, y0, "k.", ms=3, label="data" + (f" (seed {int(ds['seed'][seed])})"
                                                     if "seed" in y.dims else ""))
         for j, law in enumerate(res["law"].values):
@@ -487,7 +489,7 @@ def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, 
                 curve = law_curve(res, law, tw, **idx)
                 if not np.all(np.isfinite(curve)):
                     continue
-                ys = y.isel(**extra, **({"seed": s} if s is not None else {})).values[keep]
+                ys = y.isel({**extra, **({"seed": s} if s is not None else {})}).values[keep]
                 bot.plot(tw, ys - curve, color=color, lw=0.8, ls="-" if ok else "--",
                          label=label if s in (0, None) else None)
                 if s in (seed, None):
@@ -539,8 +541,8 @@ def plot_compare_profiles(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None
     for i, tt in enumerate(times):
         top, bot = axes[0, i], axes[1, i]
         sel = {"seed": seed} if "seed" in ds["rho"].dims else {}
-        prof = ds["rho"].isel(**sel).sel(time=tt).values if tt is not None else \
-            ds["rho"].isel(**sel).values
+        prof = ds["rho"].isel(sel).sel(time=tt).values if tt is not None else \
+            ds["rho"].isel(sel).values
         b = int(np.max(z[prof > float(ds.attrs.get("interface_threshold", 1e-6))]))
         zr = z[: min(len(z), b + 10)]
         top.plot(zr, prof[: len(zr)], "k.", ms=2, label="data")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -78,9 +80,11 @@ def test_plot_cli_draws_the_figures(small_run, tmp_path):
     assert (tmp_path / "f2" / "density.png").read_bytes()[:8] == PNG
 
 
-def test_paper_quick_end_to_end(tmp_path):
+def test_paper_quick_end_to_end(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["paper", "--quick", "--seeds", "2", "-o", str(out), "--no-progress"]) == 0
+    assert "[granlog paper" not in capsys.readouterr().err  # no status lines when asked
+    assert (out / "laws-fig2.png").read_bytes()[:8] == PNG
     for name in ("fig1-profiles.png", "fig2-density.png", "fig3-profiles.png"):
         assert (out / name).read_bytes()[:8] == PNG
     run2 = granlog.open_archive(out / "fig2-run.nc", kind="run")
@@ -120,6 +124,40 @@ def test_fig2_setting_lands_near_the_published_fit():
     # and the published curve follows the simulated rho(t) closely over the whole run
     dev = ds["density"].mean("seed").values - knight(times, **PAPER_FIG2)
     assert np.abs(dev).max() < 3e-3
+
+
+def test_paper_status_lines_go_through_progress(monkeypatch, tmp_path):
+    """Every stage line of the paper job is a granlog.progress.status call with its flag."""
+    from granlog.studies import paper
+
+    calls = []
+    monkeypatch.setattr(paper, "status", lambda msg, flag: calls.append((msg, flag)))
+    paper.reproduce_paper(tmp_path / "p", quick=True, seeds=1, progress=False)
+    assert len(calls) >= 5 and all(flag is False for _, flag in calls)
+    assert calls[0][0].startswith("[granlog paper") and calls[-1][0].endswith("report.md")
+
+
+def test_missing_matplotlib_names_the_extra(monkeypatch, small_run):
+    from granlog import GranlogError, plotting
+
+    ds = granlog.open_archive(small_run)
+    monkeypatch.setitem(sys.modules, "matplotlib.figure", None)  # import fails
+    with pytest.raises(ImportError, match=r"pip install 'granlog\[plot\]'") as info:
+        plotting.plot_profiles(ds)
+    assert isinstance(info.value, GranlogError)
+    with pytest.raises(plotting.MissingPlotExtraError, match="need matplotlib"):
+        plotting.figure(figsize=(1.0, 1.0))
+
+
+def test_studies_and_plotting_import_light():
+    """Importing the studies package or the plotting module loads neither matplotlib nor
+    lmfit, and ``granlog.studies`` loads none of its studies."""
+    code = ("import sys, granlog.studies, granlog.plotting; "
+            "print(sorted(m for m in ('matplotlib', 'lmfit', 'granlog.studies.paper', "
+            "'granlog.studies.stress') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
 
 
 def test_docs_pages_exist():

@@ -85,12 +85,12 @@ def extremes(*, quick: bool = False) -> list[dict[str, Any]]:
         One row per case: ``case``, ``setup``, ``expect``, ``measured``, ``status``
         ("pass" or "fail") and ``note``.
     """
-    rows = []
+    rows: list[dict[str, Any]] = []
     t_small = 1_000 if quick else 100_000
     # --- L = 2 and 3: invariants, and the first step of L = 2 against the formula
     for L in (2, 3):
         for law in MOBILITIES:
-            w = []
+            w: list[str] = []
             ds = _run(w, L=L, mobility=law, seeds=4, t_max=t_small, n_times=30, profiles=True)
             ok, inv = invariants(ds)
             r0, r1 = ds["rho"].values[:, 0], ds["rho"].values[:, 1]
@@ -189,11 +189,11 @@ def extremes(*, quick: bool = False) -> list[dict[str, Any]]:
     for law in MOBILITIES:
         for g in (0.1, 1.0, 10.0):
             for top in (1, 16, 32, 16.3):
-                B = int(top)
+                full = int(top)
                 init = np.zeros(L)
-                init[:B] = 1.0
-                if top != B:
-                    init[B] = top - B
+                init[:full] = 1.0
+                if top != full:
+                    init[full] = top - full
                 w = []
                 ds = _run(w, L=L, gamma=g, D=stability_bound(g, law), mobility=law,
                           initial=init.tolist(), t_max=10_000, n_times=10, profiles=True)
@@ -203,8 +203,9 @@ def extremes(*, quick: bool = False) -> list[dict[str, Any]]:
                 expect_d = float(np.sum(init)) ** 2 / (2.0 * float(np.arange(1, L + 1) @ init))
                 dens_ok = bool(np.all(np.abs(dens - expect_d) <= 2e-16 * expect_d))
                 rows.append(_row("step profile Eq. (11)",
-                                 f"{law}, gamma = {g:g}, rho = 1 for z <= {B}"
-                                 + (f", rho({B + 1}) = {top - B:.1f}" if top != B else ""),
+                                 f"{law}, gamma = {g:g}, rho = 1 for z <= {full}"
+                                 + (f", rho({full + 1}) = {top - full:.1f}"
+                                    if top != full else ""),
                                  "exactly static (bitwise) for 1e4 steps; density B^2/(2H)",
                                  {"static": static, "density": float(dens[0, -1])},
                                  "pass" if static and dens_ok and not w else "fail"))

@@ -122,21 +122,23 @@ def rounding(*, laws: Sequence[str] = MOBILITIES, gamma: float = 1.0, D: float =
     for law in laws:
         rho0 = np.stack([np.random.default_rng(s).uniform(0.0, 1.0, L) for s in range(seeds)])
         B0 = rho0.astype(np.longdouble).sum(axis=1)
-        res = {}
+        res: dict[str, Any] = {}
         # reference: longdouble
         ref = rho0.astype(np.longdouble)
         step = twin_stepper(ref.shape, np.longdouble, D, gamma, law)
         t0 = time.perf_counter()
-        ref_d, ref_m, done = [], [], 0
+        ref_dl: list[np.ndarray] = []
+        ref_m: list[Any] = []
+        done = 0
         for c in checks:
             for _ in range(int(c - done)):
                 step(ref)
             done = int(c)
-            ref_d.append(_ld_density(B0, ref))
+            ref_dl.append(_ld_density(B0, ref))
             ref_m.append(np.max(np.abs(ref.sum(axis=1) - B0) / B0))
         res["longdouble reference"] = {"mass_error": [float(v) for v in ref_m],
                                        "wall_s": time.perf_counter() - t0}
-        ref_d = np.array(ref_d)  # (T, seeds)
+        ref_d = np.array(ref_dl)  # (T, seeds)
         # granlog's kernel through run()
         t0 = time.perf_counter()
         ds = run(Scene(L=L, gamma=gamma, D=D, mobility=law, initial=rho0.tolist(),
@@ -156,11 +158,13 @@ def rounding(*, laws: Sequence[str] = MOBILITIES, gamma: float = 1.0, D: float =
         for name, comp in (("twin", False), ("compensated", True)):
             hi = rho0.copy()
             lo = np.zeros_like(hi)
-            d_err, m_err, done = [], [], 0
+            d_err: list[Any] = []
+            m_err: list[Any] = []
+            done = 0
             t0 = time.perf_counter()
             for c in checks:
                 twin_advance(hi, lo, int(c - done), float(D), float(gamma),
-                              K.LAW_CODES[law], comp)
+                             K.LAW_CODES[law], comp)
                 done = int(c)
                 state = hi.astype(np.longdouble) + lo
                 d_err.append(np.max(np.abs(_ld_density(B0, state) - ref_d[len(d_err)])
@@ -220,11 +224,13 @@ def mass_drift(*, laws: Sequence[str] = MOBILITIES,
                 B0 = rho0.astype(np.longdouble).sum(axis=1)
                 kern, comp = rho0.copy(), rho0.copy()
                 lo = np.zeros_like(comp)
-                ek, ec, done = [], [], 0
+                ek: list[float] = []
+                ec: list[float] = []
+                done = 0
                 for c in checks:
                     kernel_advance(kern, int(c - done), D, g, law, False)
                     twin_advance(comp, lo, int(c - done), float(D), float(g),
-                                  K.LAW_CODES[law], True)
+                                 K.LAW_CODES[law], True)
                     done = int(c)
                     ek.append(float(np.max(np.abs(kern.astype(np.longdouble).sum(1) - B0) / B0)))
                     ec.append(float(np.max(np.abs((comp.astype(np.longdouble) + lo).sum(1) - B0)
