@@ -638,7 +638,7 @@ def _knight_table(lv, sec):
         headers=["curve"] + list(PARAMS) + ["rms", "window t - t0", "converged"],
         rows=fit_rows,
         note=f"Window t - t0 in [1, {fit_t_max:g}]; scipy least_squares, standard errors from the "
-             "Jacobian. G and tau drift with the window (DESIGN.md).")
+             "Jacobian. G and tau drift with the window (docs/fitting.md).")
 
 
 def run_comparison(cfg, fipy_section=None):

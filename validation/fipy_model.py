@@ -11,7 +11,7 @@ one cell. Since v <= 0 the upwind cell of every face is the one above, so the fa
 flux is v rho_above = -D F_i and the FiPy equation is exactly
 d rho_i/dt = (D/dz)(F_{i+1} - F_i): Eq. (9) for dz = 1, the continuum Eq. (6) as
 dz -> 0. The velocity is 0 on the two exterior faces (the walls of Section III: no
-particle crosses them) and where 1 - rho_below <= 0 (the guard of DESIGN.md).
+particle crosses them) and where 1 - rho_below <= 0 (the guard of docs/model.md).
 
 Time stepping is implicit Euler (first order). The velocity depends on rho, so each
 step is a Picard iteration: ``rho.updateOld()``, the linear extrapolation of the last
@@ -45,7 +45,7 @@ velocity 0 (each column sees its own walls), so the linear systems are block
 diagonal. FiPy's cost per sweep hardly depends on the number of cells (measured:
 6.2 ms at 16 cells, 7.0 ms at 1024), so this is how the suite affords several grids.
 
-FiPy pitfalls handled here (DESIGN.md): the coefficient is a rank-1 FaceVariable; a
+FiPy pitfalls handled here (docs/validation.md): the coefficient is a rank-1 FaceVariable; a
 pure convection equation uses first-order upwind (which is what Eq. (9) is). FiPy
 4.0.3 caches Peclet-dependent stencils (usnistgov/fipy#1223); for a pure upwind term
 the cached upwind weights stay lazily tied to the coefficient, which the tests check

@@ -5,7 +5,7 @@
 Unweighted least squares with ``scipy.optimize.least_squares`` (trust-region
 reflective, bounds rho_inf in (0, 1.5), delta_rho_inf > 0, G > 0, tau > 0 fitted as
 ln tau), started from several values of tau; standard errors from the Jacobian at
-the optimum. The fitted G and tau drift with the window (DESIGN.md), so every fit
+the optimum. The fitted G and tau drift with the window (docs/fitting.md), so every fit
 carries its window.
 """
 

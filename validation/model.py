@@ -15,7 +15,7 @@ The semi-discrete Eq. (6) then reads
 .. math:: \\frac{d\\rho_i}{dt} = \\frac{D}{dz} (F_{i+1} - F_i),
 
 which for dz = 1 is the lattice model Eq. (9). Where ``1 - rho_{i-1} <= 0`` or
-``rho_i <= 0`` the flux is 0 (its smooth limit; DESIGN.md).
+``rho_i <= 0`` the flux is 0 (its smooth limit; docs/model.md).
 
 Observables (Section III): mass B = sum rho dz, centre of mass H = sum z rho dz and
 average density rho_bar = B^2 / (2 H). Two height conventions are offered:
