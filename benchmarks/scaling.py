@@ -13,7 +13,7 @@ Three measurements, all on a ``LocalCluster`` of worker processes (one thread ea
    Profiles stream to the task store and then, block by block, to the archive, so the
    peak must not grow with the size of the sweep.
 
-``python -m benchmarks`` / ``granlog bench --only sweep [--quick]``; writes
+``python -m granlog_benchmarks`` / ``granlog bench --only sweep [--quick]``; writes
 ``scaling.md``, ``scaling.json`` and ``scaling.png``.
 """
 

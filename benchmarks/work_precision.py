@@ -22,7 +22,7 @@ updates, runs once). Failures are listed as failures. Outputs in ``out_dir``:
 ``work_precision.png`` (log-log plot).
 
 Run: ``granlog bench --only work-precision -o bench-out`` (or
-``python -m benchmarks.work_precision bench-out [--quick]``).
+``python -m granlog_benchmarks.work_precision bench-out [--quick]``).
 """
 
 from __future__ import annotations

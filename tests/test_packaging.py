@@ -34,12 +34,7 @@ GENERIC = ("validation", "benchmarks", "tests", "docs")
 
 #: Files (owned by others) that still mention ``python -m benchmarks...`` or
 #: ``from benchmarks...``; the scan below skips them until they are updated.
-PENDING_DOC_UPDATES = {
-    "docs/solvers.md",
-    "docs/sweeps.md",
-    "benchmarks/scaling.py",
-    "benchmarks/work_precision.py",
-}
+PENDING_DOC_UPDATES: set[str] = set()
 
 
 def _run_outside(code, *args, tmp_path, env=None, isolated=True):
