@@ -36,6 +36,7 @@ from .errors import (
     ExecutionError,
     FitError,
     GranlogError,
+    MissingExtraError,
     OutputError,
     SceneError,
     SolverError,
@@ -59,7 +60,8 @@ COMMANDS = {
 #: Errors a user causes (exit 2): bad input, paths, archives, schedulers, and the
 #: operating system refusing a file (missing, no permission, not a folder, ...).
 USER_ERRORS: tuple[type[BaseException], ...] = (
-    SceneError, ArchiveError, OutputError, ExecutionError, OSError,
+    SceneError, ArchiveError, OutputError, ExecutionError, MissingExtraError, GranlogError,
+    OSError,
 )
 #: Failures of the model or of the fits (exit 1).
 MODEL_FAILURES: tuple[type[BaseException], ...] = (SolverError, FitError)

@@ -13,7 +13,8 @@ working::
     ├── SolverError       (RuntimeError) the model could not be solved
     │   ├── UnstableRunError              left [0, 1]: seed, step and site
     │   └── SolverFailure                 an adaptive solver could not go on
-    └── ExecutionError    (RuntimeError) scheduler, cluster or task store
+    ├── ExecutionError    (RuntimeError) scheduler, cluster or task store
+    └── MissingExtraError (ImportError)  an optional extra is not installed
 
 Every error carries a one-line message that names the thing and the fix. The model
 failures keep their details as attributes (``seed``, ``step``, ``site``, ``time``) and
@@ -35,6 +36,7 @@ __all__ = [
     "UnstableRunError",
     "SolverFailure",
     "ExecutionError",
+    "MissingExtraError",
     "error_from_record",
 ]
 
@@ -61,6 +63,13 @@ class FitError(GranlogError, RuntimeError):
 
 class ExecutionError(GranlogError, RuntimeError):
     """Running the work failed outside the model: scheduler, cluster or task store."""
+
+
+class MissingExtraError(GranlogError, ImportError):
+    """An optional extra (plot, validation, distributed, ...) is needed and missing.
+
+    The message names the extra to install, e.g. ``pip install 'granlog[plot]'``.
+    """
 
 
 class SolverError(GranlogError, RuntimeError):

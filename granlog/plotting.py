@@ -31,10 +31,11 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 import xarray as xr
 
-from .errors import GranlogError
+from .errors import MissingExtraError
 from .fit.knight import fit_knight
 from .fit.profile import fit_profile
 from .initial import uniform_profile
+from .outputs import save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -70,7 +71,7 @@ LAW_STYLE: dict[str, tuple[str, str]] = {
 }
 
 
-class MissingPlotExtraError(GranlogError, ImportError):
+class MissingPlotExtraError(MissingExtraError):
     """matplotlib is not installed: granlog's figures need the ``plot`` extra."""
 
 
@@ -123,7 +124,7 @@ def save(fig: Figure, path: PathLike | None, *, dpi: int = 120) -> Figure:
         ``fig``, for chaining.
     """
     if path is not None:
-        fig.savefig(path, dpi=dpi)
+        save_figure(fig, path, dpi=dpi)  # atomically, by the output policy
     return fig
 
 
