@@ -49,13 +49,14 @@ __all__ = [
 def log_times(t_max: float, n_times: int, *, integer: bool = True) -> npt.NDArray[np.float64]:
     """Default output times: 0, then ``n_times`` log-spaced times from 1 to ``t_max``.
 
-    With ``integer=True`` (the map counts whole steps) the times are rounded to
-    integers and repeated values dropped, so the result may hold fewer than
-    ``n_times + 1`` entries at small ``t_max``.
+    The axis is strictly increasing and ends at ``t_max`` exactly. With
+    ``integer=True`` (the map counts whole steps) the times are rounded to integers;
+    repeated values are dropped, so the result may hold fewer than ``n_times + 1``
+    entries at small ``t_max``.
     """
     t = np.logspace(0.0, math.log10(t_max), n_times) if t_max >= 1 else np.array([t_max])
-    if integer:
-        t = np.unique(np.round(t))
+    t[-1] = t_max  # 10**log10(t_max) can miss t_max by an ulp: the axis ends at t_max
+    t = np.unique(np.round(t) if integer else t)
     return np.concatenate([[0.0], t]).astype(np.float64)
 
 
@@ -209,12 +210,25 @@ class Scene:
         # with gamma, D or mobility swept, the bound is checked per member (_check_sweep)
         if self.check and self.solver == "map" and not {"gamma", "D", "mobility"} & set(self.sweep):
             bound = stability_bound(self.gamma, self.mobility)
-            if self.D > bound * (1 + 1e-12):
+            if self.D > bound:  # the accepted set is the guaranteed set: no slack
                 raise SceneError(
                     f"D = {self.D!r} is above the stability bound of the map for "
                     f"gamma = {self.gamma!r} ({self.mobility} mobility): allowed 0 < D <= "
                     f"{bound:.6g} (= min(1/m(0), 1/M(gamma)), docs/model.md); pass check = false "
                     "to run past it"
+                )
+        if self.solver == "map" and self.times is None and self.t_max != round(self.t_max):
+            raise SceneError(
+                f"t_max = {self.t_max!r}: the map counts whole steps, so t_max must be an "
+                "integer >= 1"
+            )
+        if self.solver == "asymptotic":
+            limit = _ASYMPTOTIC_INV_GAMMA[self.mobility]
+            if 1.0 / self.gamma > limit:
+                raise SceneError(
+                    f"gamma = {self.gamma!r} is too small for solver = 'asymptotic' with the "
+                    f"{self.mobility} law: Eq. (30) needs e^(1/gamma) in float64, allowed "
+                    f"gamma >= {1.0 / limit:.3g}; use solver = 'meanfield' or 'ode'"
                 )
         if self.solver == "map":
             if self.times is not None and np.any(self.times != np.round(self.times)):
@@ -331,10 +345,8 @@ class Scene:
                     "almost empty column; below it B^2 / (2 H) underflows float64)"
                 )
             return
-        try:
-            arr = np.array(init, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise SceneError(f"initial is not a numeric array: {exc}") from None
+        raw = _real_array("initial", init)
+        arr = raw.astype(np.float64)
         n = self.n_seeds
         if arr.shape not in ((self.L,), (n, self.L)):
             raise SceneError(
@@ -382,10 +394,11 @@ class Scene:
                 )
 
     def _check_times(self) -> None:
-        try:
-            t = np.array(self.times, dtype=np.float64).ravel()
-        except (TypeError, ValueError):
-            raise SceneError(f"times = {self.times!r} is not a list of numbers") from None
+        raw = _real_array("times", self.times)
+        if raw.ndim != 1:
+            raise SceneError(f"times has shape {raw.shape}: allowed a flat list of times "
+                             "(shape (n,))")
+        t = raw.astype(np.float64)
         if t.size == 0:
             raise SceneError("times = [] is empty")
         if not np.all(np.isfinite(t)) or t.min() < 0 or t.max() > T_LIMIT:
@@ -481,6 +494,12 @@ class Scene:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise SceneError(f"scene file {label}: malformed TOML ({exc})") from None
+        if not data:
+            raise SceneError(
+                f"scene file {label}: holds no fields (empty, or comments only); write the "
+                "fields of the run, e.g. L = 128 and t_max = 1e4 (granlog scenes lists "
+                "complete examples)"
+            )
         return cls.from_dict(data, label=label)
 
     @classmethod
@@ -538,3 +557,34 @@ def _same(x: Any, y: Any) -> bool:
     if isinstance(x, list) or isinstance(y, list):
         return np.array_equal(np.asarray(x, dtype=object), np.asarray(y, dtype=object))
     return x == y
+
+
+#: Largest 1/gamma for which Eq. (30)'s constant c = k D e^{1/gamma} / B (Fermi: times
+#: e^{1/gamma} again) stays finite in float64, with margin.
+_ASYMPTOTIC_INV_GAMMA = {"exponential": 700.0, "fermi": 350.0}
+
+
+def _real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as an array of real numbers, or SceneError (no complex, bool, text)."""
+    if isinstance(value, str | bytes) or np.ndim(value) == 0 and not isinstance(
+            value, np.ndarray):
+        raise SceneError(f"{name} = {value!r} is not a list of numbers")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise SceneError(f"{name} is not a numeric array ({exc})") from None
+    if arr.dtype.kind == "O":
+        try:
+            arr = np.array(value.tolist() if isinstance(value, np.ndarray) else value,
+                           dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            kind = "complex numbers" if "complex" in str(exc) else "values that are not numbers"
+            raise SceneError(f"{name} holds {kind}: allowed real numbers") from None
+    if arr.dtype.kind == "c":
+        raise SceneError(f"{name} holds complex numbers: allowed real numbers")
+    if arr.dtype.kind == "b":
+        raise SceneError(f"{name} holds booleans: allowed real numbers")
+    if arr.dtype.kind not in "iuf":
+        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+        raise SceneError(f"{name} = {shown} is not a list of numbers")
+    return arr

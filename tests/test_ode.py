@@ -308,8 +308,15 @@ def test_run_builds_the_dataset(solver):
     ds = granlog.run(sc, progress=False)
     assert ds.sizes["seed"] == 2 and ds.sizes["time"] == 7
     assert {"density", "H", "interface", "gap", "mass", "t_origin"} <= set(ds.data_vars)
-    assert np.all(np.isfinite(ds["density"].values))
-    assert np.all(np.diff(ds["density"].values, axis=1) >= -1e-12)
+    assert np.all(ds["interface"].values <= sc.L)  # the block always fits in the column
+    dens = ds["density"].values
+    if solver == "asymptotic":  # Eq. (30) holds from valid_from on (NaN before)
+        valid = ds["time"].values[None, :] >= ds["valid_from"].values[:, None]
+        assert np.all(np.isfinite(dens[valid])) and np.all(np.isnan(dens[~valid]))
+        assert valid[:, -1].all()
+        dens = dens[:, -3:]
+    assert np.all(np.isfinite(dens))
+    assert np.all(np.diff(dens, axis=1) >= -1e-12)
     if solver == "auto":
         assert ds.attrs["solver_picked"] == "ode"
     assert ("rho_last" in ds) == (solver in ("ode", "auto"))

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._checks import check_int
 from .attrs import fit_attrs
 from .core import fit_along
 from .registry import get_law
@@ -112,8 +113,8 @@ def fit_profile(ds, times=None, *, law="profile", z_min=Z_MIN, top_exclude=TOP_E
         )
     if law.sites == "particle" and "interface" not in ds:
         raise ValueError("the dataset has no 'interface' variable to bound the particle phase")
-    z_min = int(z_min)
-    top_exclude = int(top_exclude)
+    z_min = check_int("z_min", z_min)
+    top_exclude = check_int("top_exclude", top_exclude)
     if z_min < 1:
         raise ValueError(f"z_min = {z_min}: sites start at z = 1 (ln z must be >= 0)")
     if top_exclude < 0:

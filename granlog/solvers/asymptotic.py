@@ -69,11 +69,16 @@ def asymptotic_constants(a0: float, B: float, D: float, gamma: float, law: str =
     if not 0.0 < a0 < 1.0:
         raise SceneError(f"a0 = {a0!r} is out of range for Eq. (30): allowed (0, 1)")
     eps0 = 1.0 - a0
-    c = k * D * math.exp(1.0 / gamma) / B
-    if law == "fermi":
-        c *= math.exp(1.0 / gamma)
-    elif law != "exponential":
+    if law not in ("exponential", "fermi"):
         raise ValueError(f"mobility = {law!r} is not 'exponential' or 'fermi'")
+    # c = k D e^{1/gamma} / B (Fermi: e^{2/gamma}), computed from its logarithm
+    log_c = math.log(k * D / B) + (2.0 if law == "fermi" else 1.0) / gamma
+    if log_c > 709.0:
+        raise SceneError(
+            f"gamma = {gamma!r}: Eq. (30)'s constant c = k D e^(1/gamma) / B overflows "
+            f"float64 ({law} law); use a larger gamma, or solver = 'meanfield' or 'ode'"
+        )
+    c = math.exp(log_c)
     x0 = 1.0 / (gamma * eps0)
     if x0 > 700:
         raise SceneError(

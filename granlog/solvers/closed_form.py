@@ -135,10 +135,14 @@ def _asymptotic_curve(problem: Problem, j: int, a0: float, B: float,
         raise SceneError(f"asymptotic, seed {problem.seeds[j]}: {exc}") from None
     times = problem.times
     r = p["rho_inf"] - p["delta_rho_inf"] / (1.0 + p["G"] * np.log1p(times / p["tau"]))
-    # Eq. (30) > 0  <=>  1 + G ln(1 + t / tau) > delta_rho_inf
-    need = (p["delta_rho_inf"] - 1.0) / p["G"]
+    # the block of density r holds the mass B in B / r sites: it fits in the column
+    # (interface <= L) only where r >= B / L; below (early times, where the expansion
+    # behind Eq. (30) fails) the outputs are NaN. Eq. (30) >= a_min  <=>
+    # 1 + G ln(1 + t / tau) >= delta_rho_inf / (1 - a_min)  (rho_inf = 1)
+    a_min = min(B / problem.L, 1.0 - 1e-300)
+    need = (p["delta_rho_inf"] / (1.0 - a_min) - 1.0) / p["G"]
     p["valid_from"] = 0.0 if need <= 0 else p["tau"] * math.expm1(need)
-    return np.where(~(r > 0.0), np.nan, r), p
+    return np.where(~(r >= a_min), np.nan, r), p
 
 
 def solve_asymptotic(problem: Problem, progress: Progress | None = None) -> SolverResult:
@@ -151,8 +155,9 @@ def solve_asymptotic(problem: Problem, progress: Progress | None = None) -> Solv
     Returns
     -------
     SolverResult
-        density = Eq. (30) (NaN where it is <= 0), H = B^2 / (2 rho),
-        interface = ceil(B / rho) (0 where NaN), gap = rho; ``rho_last`` None;
+        density = Eq. (30) (NaN where the block it describes would not fit in the
+        column, rho < B / L, which includes rho <= 0), H = B^2 / (2 rho), interface =
+        ceil(B / rho) <= L (0 where NaN), gap = rho; ``rho_last`` None;
         ``t_origin`` with origin = "gap" (the mean-field time of a = gap_threshold);
         attrs with the Knight parameters of the first seed (``knight_*``) and
         ``valid_from`` (latest over seeds).
@@ -175,7 +180,8 @@ def solve_asymptotic(problem: Problem, progress: Progress | None = None) -> Solv
     result.attrs = attrs
     result.extra = {
         "valid_from": (("seed",), valid_from,
-                       {"long_name": "time from which Eq. (30) is positive", "units": "1"}),
+                       {"long_name": "time from which Eq. (30) describes a block that fits "
+                                     "in the column (rho >= B / L)", "units": "1"}),
         **{
             f"knight_{key}": (("seed",), np.array([p[key] for p in params]),
                               {"long_name": f"{key} of Eq. (1) equivalent to Eq. (30)",
