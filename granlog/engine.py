@@ -15,7 +15,8 @@ calls it for its member and chunk of seeds.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -23,6 +24,7 @@ import xarray as xr
 from .archive import open_archive
 from .dataset import to_dataset
 from .errors import SceneError
+from .fields import FIELDS_BY_NAME
 from .initial import initial_profiles
 from .progress import time_bar
 from .scene import Scene
@@ -31,12 +33,18 @@ from .solvers.base import Problem, get_solver
 __all__ = ["StartState", "start_state", "make_problem", "run_scene"]
 
 
+#: Fields a continued run takes from the archive it continues, not from its scene.
+CONTINUED_FIELDS = ("seeds", "initial", "low", "high")
+
+
 @dataclass(frozen=True)
 class StartState:
     """Where a run starts: seeds, profiles (n, L), absolute times (n,) and the mass.
 
     ``mass`` is None for a fresh start (the solver sums the profiles) and the archive's
-    mass B when continuing, so that ``density`` continues bit for bit.
+    mass B when continuing, so that ``density`` continues bit for bit. ``used`` holds
+    the fields a continued run took from the archive (:data:`CONTINUED_FIELDS`), so that
+    the new archive records what was really used.
     """
 
     seeds: list[int]
@@ -44,6 +52,40 @@ class StartState:
     t_start: np.ndarray
     mass: np.ndarray | None
     source: str | None = None
+    used: dict[str, Any] = field(default_factory=dict)
+
+
+def _archive_fields(prev: xr.Dataset) -> dict[str, Any]:
+    """The continued fields as the archive's run used them (its scene, else its attrs)."""
+    try:
+        old = Scene.from_toml(str(prev.attrs["scene_toml"])).to_dict()
+    except (KeyError, SceneError):
+        old = {k: prev.attrs.get(k) for k in ("low", "high")}
+        old["initial"] = "uniform"
+    used = {k: old.get(k) for k in ("initial", "low", "high")}
+    used["seeds"] = [int(s) for s in prev["seed"].values]
+    return used
+
+
+def _check_continued_fields(scene: Scene, used: dict[str, Any]) -> None:
+    """A field set in the scene must agree with the archive it continues."""
+    for name in CONTINUED_FIELDS:
+        mine = getattr(scene, name)
+        default = FIELDS_BY_NAME[name].default
+        theirs = used.get(name)
+        if name == "seeds":
+            same = scene.seed_list == theirs or mine == default
+        elif name == "initial":
+            same = isinstance(mine, str)
+        else:
+            same = mine == default or theirs is None or mine == theirs
+        if not same:
+            mine_text = "an array" if name == "initial" else repr(mine)
+            raise SceneError(
+                f"start_from = {scene.start_from!r}: {name} = {mine_text} conflicts with "
+                f"the archive ({name} = {theirs!r}): a continued run starts from the "
+                f"archive's last state, with its seeds; leave {name} out"
+            )
 
 
 def start_state(scene: Scene) -> StartState:
@@ -52,26 +94,33 @@ def start_state(scene: Scene) -> StartState:
     Raises
     ------
     SceneError
-        ``start_from`` names an archive without a state to start from, or of another L.
+        ``start_from`` names a sweep archive, an archive without a state to start from
+        (``rho_last``, ``t_last``) or of another L, or the scene sets seeds, initial,
+        low or high differently from the archive.
     """
     if scene.start_from is None:
         return StartState(scene.seed_list, initial_profiles(scene), np.zeros(scene.n_seeds),
                           None)
     prev = open_archive(scene.start_from, kind="run")
-    if "rho_last" not in prev:
-        raise SceneError(
-            f"start_from = {scene.start_from!r}: the archive holds no 'rho_last' state "
-            f"(solver {prev.attrs.get('solver')!r}) to start from"
-        )
+    where = f"start_from = {scene.start_from!r}"
+    if str(prev.attrs.get("sweep_dims", "")).strip():
+        raise SceneError(f"{where}: a sweep archive (dims {prev.attrs['sweep_dims']}); "
+                         "continue one member: select it and write it as its own archive")
+    for name in ("rho_last", "t_last"):
+        if name not in prev:
+            raise SceneError(
+                f"{where}: the archive holds no {name!r} (solver "
+                f"{prev.attrs.get('solver')!r}), so there is no state to start from"
+            )
     rho = np.ascontiguousarray(prev["rho_last"].values, dtype=np.float64)
     if rho.ndim != 2 or rho.shape[1] != scene.L:
         raise SceneError(
-            f"start_from = {scene.start_from!r}: the archive has L = {rho.shape[-1]}, the "
-            f"scene L = {scene.L}"
+            f"{where}: the archive has L = {rho.shape[-1]}, the scene L = {scene.L}"
         )
-    seeds = [int(s) for s in prev["seed"].values]
-    return StartState(seeds, rho, prev["t_last"].values.astype(float), prev["mass"].values,
-                      source=str(scene.start_from))
+    used = _archive_fields(prev)
+    _check_continued_fields(scene, used)
+    return StartState(used["seeds"], rho, prev["t_last"].values.astype(float),
+                      prev["mass"].values, source=str(scene.start_from), used=used)
 
 
 def make_problem(scene: Scene, start: StartState) -> tuple[Problem, np.ndarray]:
@@ -90,6 +139,12 @@ def make_problem(scene: Scene, start: StartState) -> tuple[Problem, np.ndarray]:
     if np.any(start.t_start != start.t_start[0]):
         raise SceneError(f"start_from = {start.source!r}: seeds end at different times")
     t0 = float(start.t_start[0])
+    if scene.solver == "map" and t0 != round(t0):
+        raise SceneError(
+            f"start_from = {start.source!r}: the archive ends at t_last = {t0!r}, not a "
+            "whole step; the map counts whole steps, so it cannot continue it on the same "
+            "clock (continue it with solver = 'ode')"
+        )
     times = times[times > t0]
     if times.size == 0:
         raise SceneError(
@@ -128,4 +183,5 @@ def run_scene(scene: Scene, *, progress: bool | None = None) -> xr.Dataset:
     finally:
         if bar is not None:
             bar.close()
-    return to_dataset(result, scene, start.seeds, time=labels)
+    labelled = scene.replace(**start.used) if start.used else scene
+    return to_dataset(result, labelled, start.seeds, time=labels)

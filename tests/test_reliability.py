@@ -157,3 +157,64 @@ def test_set_bare_string_runs(tmp_path):
     assert cli_main(["run", "quick", "-o", str(out), "--set", "mobility=fermi", "--set",
                      "t_max=100", "--no-progress"]) == 0
     assert granlog.open_archive(out).attrs["mobility"] == "fermi"
+
+
+# ----------------------------------------------------------------------- start_from
+@pytest.fixture
+def first_run(tmp_path):
+    s = Scene(L=32, seeds=[3, 5], low=0.1, high=0.9, t_max=100, n_times=5)
+    path = tmp_path / "first.nc"
+    granlog.to_netcdf(granlog.run(s, progress=False), path)
+    return s, path
+
+
+@pytest.mark.parametrize("change, field", [
+    (dict(seeds=4), "seeds"), (dict(seeds=[3, 6]), "seeds"), (dict(low=0.2), "low"),
+    (dict(high=0.5), "high"), (dict(initial=np.full(32, 0.5)), "initial"),
+])
+def test_start_from_refuses_fields_that_conflict_with_the_archive(first_run, change, field):
+    s, path = first_run
+    cont = Scene(L=32, t_max=1000, n_times=8, start_from=str(path), **change)
+    with pytest.raises(SceneError, match=f"{field} = .* conflicts with the archive"):
+        granlog.run(cont, progress=False)
+
+
+def test_start_from_records_what_was_really_used(first_run):
+    s, path = first_run
+    ds = granlog.run(Scene(L=32, t_max=1000, n_times=8, start_from=str(path)), progress=False)
+    used = Scene.from_toml(ds.attrs["scene_toml"])
+    assert used.seed_list == [3, 5] and (used.low, used.high) == (0.1, 0.9)
+    assert list(ds["seed"].values) == [3, 5]
+    # the same fields given explicitly, equal to the archive's, are accepted
+    same = Scene(L=32, t_max=1000, n_times=8, start_from=str(path), seeds=[3, 5], low=0.1,
+                 high=0.9)
+    granlog.run(same, progress=False)
+
+
+def test_map_refuses_to_continue_a_fractional_clock(tmp_path):
+    path = tmp_path / "ode.nc"
+    granlog.to_netcdf(granlog.run(Scene(L=16, solver="ode", times=[0, 12.5]),
+                                  progress=False), path)
+    with pytest.raises(SceneError, match="not a whole step"):
+        granlog.run(Scene(L=16, t_max=100, start_from=str(path)), progress=False)
+    # the ode continues it on the same clock
+    ds = granlog.run(Scene(L=16, solver="ode", t_max=100, n_times=4, start_from=str(path)),
+                     progress=False)
+    assert ds["time"].values[0] > 12.5
+
+
+def test_start_from_an_archive_without_t_last(tmp_path, first_run):
+    _, path = first_run
+    ds = granlog.open_archive(path).drop_vars("t_last")
+    bad = tmp_path / "no_t_last.nc"
+    granlog.to_netcdf(ds, bad)
+    with pytest.raises(SceneError, match="holds no 't_last'"):
+        granlog.run(Scene(L=32, t_max=1000, start_from=str(bad)), progress=False)
+
+
+def test_start_from_a_sweep_archive_is_refused_clearly(tmp_path):
+    s = Scene(L=16, t_max=50, n_times=3, seeds=1, sweep={"gamma": [1.0, 1.5]})
+    path = tmp_path / "sweep.nc"
+    granlog.to_netcdf(granlog.run(s, progress=False), path)
+    with pytest.raises(SceneError, match="a sweep archive"):
+        granlog.run(Scene(L=16, t_max=100, start_from=str(path)), progress=False)
