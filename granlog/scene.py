@@ -39,6 +39,7 @@ from .fields import (
 )
 from .grid import format_values, grid_points, sweep_lists
 from .mobility import stability_bound
+from .outputs import write_text
 
 __all__ = [
     "Scene", "SceneError", "Member", "SOLVERS", "ORIGINS", "log_times", "T_LIMIT", "L_LIMIT",
@@ -455,7 +456,7 @@ class Scene:
             d["sweep"] = sweep
         text = tomli_w.dumps(d)
         if path is not None:
-            Path(path).write_text(text)
+            write_text(path, text, what="scene file")
         return text
 
     @classmethod

@@ -28,12 +28,13 @@ __all__ = ["LAYERS", "module_graph", "check_layers", "main"]
 
 #: Layers from the bottom; each entry lists module prefixes (a package covers its modules).
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("granlog._version", "granlog.errors", "granlog._checks", "granlog.progress"),
+    ("granlog._version", "granlog.errors", "granlog._checks", "granlog.progress",
+     "granlog.outputs"),
     ("granlog.mobility", "granlog.observables", "granlog.initial"),
     ("granlog.fields", "granlog.grid", "granlog.scenes", "granlog.scene"),
     ("granlog.kernels",),
     ("granlog.solvers",),
-    ("granlog.outputs", "granlog.dataset", "granlog.archive"),
+    ("granlog.dataset", "granlog.archive"),
     ("granlog.engine",),
     ("granlog.fit",),
     ("granlog.sweep",),

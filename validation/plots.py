@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from granlog.outputs import save_figure
+
 __all__ = ["draw_all"]
 
 _STYLE = {
@@ -31,7 +33,7 @@ def _plt():
 
 def _save(fig, outdir, name):
     fig.tight_layout()
-    fig.savefig(outdir / name, dpi=110)
+    save_figure(fig, outdir / name, dpi=110)  # atomically (granlog's output policy)
     _plt().close(fig)
     return name
 

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from granlog.outputs import atomic_write, check_folder, write_text
+
 __all__ = ["write_report", "write_netcdf", "markdown"]
 
 
@@ -128,7 +130,16 @@ def _group_dataset(sec):
 
 
 def write_netcdf(sections, path):
-    """Write every section's curves to ``path`` (one netCDF4 group per section)."""
+    """Write every section's curves to ``path`` (one netCDF4 group per section).
+
+    The file is written atomically (granlog's output policy): all groups go to a
+    temporary file in the same folder, which is then renamed.
+    """
+    atomic_write(path, lambda tmp: _write_groups(sections, tmp), what="curves")
+    return Path(path)
+
+
+def _write_groups(sections, path):
     import xarray as xr  # noqa: PLC0415
 
     path = Path(path)
@@ -151,13 +162,11 @@ def write_netcdf(sections, path):
                 xr.Dataset({"k_eff": ("time", s.extra["keff"])},
                            coords={"time": ref.time}).to_netcdf(
                     path, mode="a", group="keff", engine="netcdf4")
-    return path
 
 
 def write_report(cfg, sections, outdir, *, elapsed, passed, plots=True):
     """Figures (optional), ``curves.nc`` and ``report.md`` in ``outdir``."""
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+    outdir = check_folder(outdir)
     lat = next((s for s in sections if s.key == "lattice"), None)
     fip = next((s for s in sections if s.key == "fipy"), None)
     if lat is not None and fip is not None:
@@ -173,5 +182,5 @@ def write_report(cfg, sections, outdir, *, elapsed, passed, plots=True):
         draw_all(sections, outdir)
     write_netcdf(sections, outdir / "curves.nc")
     text = markdown(cfg, sections, elapsed=elapsed, passed=passed)
-    (outdir / "report.md").write_text(text)
+    write_text(outdir / "report.md", text, what="report")
     return outdir / "report.md"

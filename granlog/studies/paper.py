@@ -44,6 +44,7 @@ from ..fit.knight import fit_knight
 from ..fit.profile import fit_profile
 from ..fit.report import format_value, text_report
 from ..fit.summary import ensemble_summary
+from ..outputs import check_folder, write_text
 from ..plotting import plot_compare, plot_density, plot_profile_fits, plot_profiles
 from ..progress import status
 from ..scene import Scene, log_times
@@ -302,7 +303,7 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     """
     t0 = _time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_folder(out)
     setup = paper_setup(quick=quick, seeds=seeds)
 
     def say(msg: str) -> None:
@@ -356,13 +357,14 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     plot_compare(cmp2, lg2, paths["laws"])
 
     paths["fits"] = out / "fits.txt"
-    paths["fits"].write_text(text_report(knight, ksum) + "\n\n" + text_report(prof, psum))
+    write_text(paths["fits"], text_report(knight, ksum) + "\n\n" + text_report(prof, psum),
+               what="report")
     seconds = _time.perf_counter() - t0
     paths["report"] = out / "report.md"
-    paths["report"].write_text(_report(setup, ds2, ds3, knight, ksum, variants, prof, psum,
-                                       pvariants, seconds, __version__)
-                               + "\n" + compare_report_section(lg2, result=cmp2,
-                                                               figure="laws-fig2.png"))
+    write_text(paths["report"], _report(setup, ds2, ds3, knight, ksum, variants, prof, psum,
+                                        pvariants, seconds, __version__)
+               + "\n" + compare_report_section(lg2, result=cmp2, figure="laws-fig2.png"),
+               what="report")
     say(f"done: {out}/report.md")
     return {"paths": paths, "knight": knight, "knight_summary": ksum, "variants": variants,
             "profile": prof, "profile_summary": psum, "profile_variants": pvariants,

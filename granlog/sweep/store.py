@@ -22,7 +22,6 @@ import fcntl
 import json
 import os
 import shutil
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -32,6 +31,7 @@ import xarray as xr
 
 from ..archive import NETCDF_LOCK
 from ..errors import ExecutionError
+from ..outputs import write_text
 
 __all__ = ["TaskStore", "store_path", "read_part_attrs", "STATUS_ATTR", "REASON_ATTR",
            "SECONDS_ATTR", "ERROR_ATTR", "DETAILS_ATTR", "NETCDF_LOCK"]
@@ -73,7 +73,7 @@ class TaskStore:
             raise ExecutionError(f"task store {self.path}: unreadable manifest ({exc})") from None
 
     def write_manifest(self, data: dict[str, Any]) -> None:
-        _atomic_write_text(self.path / MANIFEST, json.dumps(data, indent=1))
+        write_text(self.path / MANIFEST, json.dumps(data, indent=1), what="task store manifest")
 
     def holds_tasks(self) -> bool:
         """True when at least one task file is stored."""
@@ -119,17 +119,3 @@ def read_part_attrs(path: str | os.PathLike[str]) -> dict[str, Any] | None:
             return dict(ds.attrs)
     except (OSError, ValueError, RuntimeError, KeyError):
         return None
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

@@ -19,6 +19,7 @@ import numba as nb
 import numpy as np
 
 from ..._version import __version__
+from ...outputs import check_folder, write_text
 from .bounds import PACKINGS
 from .extremes import extremes
 from .plots import plot_mass_drift, plot_rounding, plot_stability
@@ -157,7 +158,7 @@ def run_stress(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
         ``files``, ``wall_s``.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_folder(out)
     t0 = time.perf_counter()
     if quick:
         scan = stability_scan(gammas=np.logspace(-1, 1, 5), Ds=np.linspace(0.25, 2.0, 8),
@@ -184,8 +185,8 @@ def run_stress(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
              plot_rounding(rnd, out / "stability_rounding.png"),
              plot_mass_drift(drift, out / "stability_mass_drift.png")]
     results["wall_s"] = time.perf_counter() - t0
-    (out / "stress.md").write_text(report_markdown(results, quick))
+    write_text(out / "stress.md", report_markdown(results, quick), what="report")
     files += [out / "stress.md", out / "stress.json"]
     results["files"] = [str(f) for f in files]
-    (out / "stress.json").write_text(json.dumps(_jsonable(results), indent=1))
+    write_text(out / "stress.json", json.dumps(_jsonable(results), indent=1), what="report")
     return results
