@@ -120,7 +120,7 @@ def _vector_width():
 
     fn = numba.njit(nogil=True, error_model="numpy")(K._steps_exponential.py_func)
     buf = np.concatenate([[1.0], _profiles(1, 64)[0], [0.0]])
-    fn(buf, 1, 1.0, -1.0, False)
+    fn(buf, 64, 1, 1.0, -1.0, False, True)      # (buf, top, nsteps, D, -1/gamma, check, track)
     asm = "\n".join(fn.inspect_asm().values())
     for reg in ("zmm", "ymm", "xmm"):
         if re.search(rf"vdivpd\s+[^\n]*%{reg}", asm):
@@ -189,7 +189,8 @@ def _peers(quick):
         fn = _steps_with_width(width)
         buf = np.concatenate([[1.0], warm[0], [0.0]])
         cases[f"granlog loop alone, {width}-bit vectors"] = (
-            lambda k, fn=fn, buf=buf: fn(buf, k, 1.0, -1.0, False), L_REF, target)
+            lambda k, fn=fn, buf=buf: fn(buf, L_REF, k, 1.0, -1.0, False, False), L_REF,
+            target)
     div_only, no_div = _limit_probes()
     q = np.empty(L_REF + 1)
     buf2 = buf.copy()
@@ -251,7 +252,7 @@ def _steps_with_width(width):
     FM.PREFER_VECTOR_WIDTH = 512 if width >= 512 else 0
     try:
         fn = numba.njit(nogil=True, error_model="numpy")(K._steps_exponential.py_func)
-        fn(np.array([1.0, 0.5, 0.0]), 1, 1.0, -1.0, False)
+        fn(np.array([1.0, 0.5, 0.0]), 1, 1, 1.0, -1.0, False, True)
     finally:
         FM.PREFER_VECTOR_WIDTH = old
     return fn

@@ -419,7 +419,7 @@ def test_hot_loops_are_vectorised(name):
     elif name == "flux_pass":
         fn(buf, np.zeros(67), 1.0, K.EXPONENTIAL)
     else:
-        fn(buf, 1, 1.0, 1.0, True)
+        fn(buf, 64, 1, 1.0, 1.0, True, True)      # (buf, top, nsteps, D, 1/gamma, check, track)
     asm = "\n".join(fn.inspect_asm().values())
     reg = "zmm" if "avx512f" in feats and FM.PREFER_VECTOR_WIDTH >= 512 else "ymm"
     if name == "update_pass":

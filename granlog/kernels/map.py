@@ -18,9 +18,9 @@ How the step is made fast (``docs/benchmarks.md`` has the measurements)
   copies each seed into a buffer with the two walls as sites,
   ``buf = [1, rho(1), ..., rho(L), 0]``, and runs all ``nsteps`` steps in one compiled
   function (no call per step, constants hoisted out of the step loop).
-* One step is one fused, branch-free loop over the faces i = 0..L: the flux
-  F_i = flux(buf[i+1], buf[i]) is computed from old values and site i is updated at
-  once, ``buf[i] += D (F_i - F_{i-1})``, with F_{i-1} carried in a register. The wall
+* One step is one fused, branch-free loop over the faces i = 0..L (0..top, see below):
+  the flux F_i = flux(buf[i+1], buf[i]) is computed from old values and site i is updated
+  at once, ``buf[i] += D (F_i - F_{i-1})``, with F_{i-1} carried in a register. The wall
   faces need no special case: s = 1 - 1 = 0 at the bottom and r = 0 at the top give
   F = 0 through the guard, and buf[0] stays exactly 1. LLVM vectorises the loop
   (512-bit vectors where the machine has AVX-512, see
@@ -32,6 +32,26 @@ How the step is made fast (``docs/benchmarks.md`` has the measurements)
 * The guard is a select (``F = r e`` where ``r > 0`` and ``1 - rho(z-1) > 0``, else 0)
   computed on every site, so no branch depends on the data; divisions by a zero or
   negative void happen in lanes that the select discards (``error_model="numpy"``).
+* Only the occupied part of the column is updated (:data:`TRACK_TOP`). Matter only
+  flows down, so a site that is +0.0 under +0.0 sites has F = 0 on both faces (the guard
+  r > 0) and stays +0.0 bit for bit: ``+0 + D * (0 - 0)`` is +0 for every finite D. Each
+  seed keeps ``top``, the top-most site that is not +0.0 (bits all zero: -0.0, denormals,
+  negative values and NaN count as occupied), found once per call by a scan from z = L
+  down; a step runs the fused loop over the faces 0..top only (the last face reads the
+  +0.0 above: F = 0), and after each step one scalar test lowers ``top`` while
+  ``buf[top]`` is +0.0. That test costs one load per step (~1 ns against ~500 ns of
+  the step), keeps ``top`` exact at every step (a recount every K steps would update up
+  to K steps of sites already empty) and its downward moves total at most L per call.
+  The loop bound ``top + 1`` is a runtime trip count like L was, so the loop is
+  vectorised the same way (same 512-bit body, a scalar or masked remainder whose
+  arithmetic is the same IEEE operations, no fast-math); every site at or below ``top``
+  sees exactly the operations of the full column, those above none, and the results
+  are bitwise those of granlog 0.1 (``tests/test_kernel_map.py`` compares against
+  ``TRACK_TOP = False``, the full column, on random states; the shipped scenes are
+  checked against digests written by 0.1.0). The same top bounds the gap-origin search
+  (the interface scan starts at ``top``) and :func:`reduce_observables` (H, interface,
+  range check). On the paper scene (L = 1024, uniform [0, 1]) the top is ~620 sites at
+  the gap origin and ~560 at t = 1e5: a step there costs ~0.57 of a full column.
 * The range check of ``check_range`` is a vectorised count, inside the same loop, of
   sites outside [-RANGE_TOL, 1 + RANGE_TOL] (NaN included); only when it is non-zero
   is the first bad site searched.
@@ -47,6 +67,7 @@ y > 0 and ``rho(z) / (1 + e)`` otherwise) and ``rho + D * (F(z+1) - F(z))``.
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -54,7 +75,14 @@ from concurrent.futures import ThreadPoolExecutor
 import numba as nb
 import numpy as np
 
-from .fastmath import FTZ_DAZ, exp_nonpositive, get_mxcsr, prefer_wide_vectors, set_mxcsr
+from .fastmath import (
+    FTZ_DAZ,
+    exp_nonpositive,
+    float_bits,
+    get_mxcsr,
+    prefer_wide_vectors,
+    set_mxcsr,
+)
 
 __all__ = [
     "EXPONENTIAL",
@@ -62,10 +90,12 @@ __all__ = [
     "FLUSH_DENORMALS",
     "LAW_CODES",
     "RANGE_TOL",
+    "TRACK_TOP",
     "advance",
     "advance_prange",
     "find_gap_origin",
     "flux_pass",
+    "occupied_height",
     "reduce_observables",
     "step_once",
     "update_pass",
@@ -87,6 +117,13 @@ RANGE_TOL = 1e-9
 #: IEEE-denormal arithmetic; :func:`step_once`, :func:`flux_pass` and
 #: :func:`update_pass` never flush.
 FLUSH_DENORMALS = True
+
+#: Update each seed only up to its top-most occupied site (and the face above it) in
+#: :func:`advance`, :func:`advance_prange`, :func:`find_gap_origin` and
+#: :func:`reduce_observables`. Bitwise the same results (the sites above stay exactly 0
+#: in the full loop as well); False runs the full column of granlog 0.1 (for tests and
+#: the benchmark's old-against-new comparison).
+TRACK_TOP = True
 _FTZ_DAZ = np.uint32(FTZ_DAZ)
 _LO = -RANGE_TOL
 _HI = 1.0 + RANGE_TOL
@@ -129,16 +166,34 @@ def _in_range(v):
 # ---------------------------------------------------------------- many steps, one seed
 
 
+@_ijit
+def _lower_top(buf, top):
+    """Move ``top`` down past the sites of ``buf`` that are +0.0 exactly (bits all 0).
+
+    -0.0, denormals, negative values and NaN count as occupied: only a +0.0 site under
+    +0.0 sites stays +0.0 bit for bit in the full-column step.
+    """
+    while top > 0 and float_bits(buf[top]) == 0:
+        top -= 1
+    return top
+
+
 @_jit
-def _steps_exponential(buf, nsteps, D, neg_inv_gamma, check_range):
-    """``nsteps`` fused steps on ``buf = [1, rho(1..L), 0]``; first step with a bad site, or 0."""
+def _steps_exponential(buf, top, nsteps, D, neg_inv_gamma, check_range, track):
+    """``nsteps`` fused steps on ``buf = [1, rho(1..L), 0]`` up to site ``top``.
+
+    ``buf[top + 1:]`` must be +0.0 (and the wall): faces 0..top are updated, the last
+    one reading the +0.0 above. With ``track`` the top is lowered after every step to
+    the top-most site that is not +0.0; without, it stays (``top = L`` is the full
+    column). Returns (first step with a bad site or 0, top).
+    """
     prefer_wide_vectors()
-    P = buf.shape[0] - 1
     for k in range(nsteps):
+        n = top + 1
         fp = 0.0
         if check_range:
             nbad = 0
-            for i in range(P):
+            for i in range(n):
                 c = buf[i]
                 f = _face_exponential(buf[i + 1], c, neg_inv_gamma)
                 v = c + D * (f - fp)
@@ -146,26 +201,28 @@ def _steps_exponential(buf, nsteps, D, neg_inv_gamma, check_range):
                 nbad += 0 if _in_range(v) else 1
                 fp = f
             if nbad > 0:
-                return k + 1
+                return k + 1, top
         else:
-            for i in range(P):
+            for i in range(n):
                 c = buf[i]
                 f = _face_exponential(buf[i + 1], c, neg_inv_gamma)
                 buf[i] = c + D * (f - fp)
                 fp = f
-    return 0
+        if track:
+            top = _lower_top(buf, top)
+    return 0, top
 
 
 @_jit
-def _steps_fermi(buf, nsteps, D, inv_gamma, check_range):
+def _steps_fermi(buf, top, nsteps, D, inv_gamma, check_range, track):
     """As :func:`_steps_exponential`, Fermi mobility."""
     prefer_wide_vectors()
-    P = buf.shape[0] - 1
     for k in range(nsteps):
+        n = top + 1
         fp = 0.0
         if check_range:
             nbad = 0
-            for i in range(P):
+            for i in range(n):
                 c = buf[i]
                 f = _face_fermi(buf[i + 1], c, inv_gamma)
                 v = c + D * (f - fp)
@@ -173,21 +230,55 @@ def _steps_fermi(buf, nsteps, D, inv_gamma, check_range):
                 nbad += 0 if _in_range(v) else 1
                 fp = f
             if nbad > 0:
-                return k + 1
+                return k + 1, top
         else:
-            for i in range(P):
+            for i in range(n):
                 c = buf[i]
                 f = _face_fermi(buf[i + 1], c, inv_gamma)
                 buf[i] = c + D * (f - fp)
                 fp = f
+        if track:
+            top = _lower_top(buf, top)
+    return 0, top
+
+
+@_jit
+def _steps(buf, top, nsteps, D, inv_gamma, law, check_range, track):
+    if law == EXPONENTIAL:
+        return _steps_exponential(buf, top, nsteps, D, -inv_gamma, check_range, track)
+    return _steps_fermi(buf, top, nsteps, D, inv_gamma, check_range, track)
+
+
+@_jit
+def _top_site(rho, hi):
+    """z of the top-most of the sites ``rho[0..hi-1]`` that is not +0.0 (0 if none)."""
+    for i in range(hi - 1, -1, -1):
+        if float_bits(rho[i]) != 0:
+            return i + 1
     return 0
 
 
 @_jit
-def _steps(buf, nsteps, D, inv_gamma, law, check_range):
-    if law == EXPONENTIAL:
-        return _steps_exponential(buf, nsteps, D, -inv_gamma, check_range)
-    return _steps_fermi(buf, nsteps, D, inv_gamma, check_range)
+def _start_top(rho, track):
+    """The top the steps start from: the top-most site not +0.0, or L (full column)."""
+    L = rho.shape[0]
+    return _top_site(rho, L) if track else L
+
+
+@_jit
+def occupied_height(rho, out):
+    """Occupied height of each seed: ``out[j]`` = z of the top-most site with rho != +0.0.
+
+    Parameters
+    ----------
+    rho : ndarray, shape (n, L)
+        Profiles.
+    out : ndarray, shape (n,), int64
+        Output: the top site z (1..L), or 0 for an empty column. Sites above it are
+        +0.0 exactly; the kernels update a seed only up to it (:data:`TRACK_TOP`).
+    """
+    for j in range(rho.shape[0]):
+        out[j] = _top_site(rho[j], rho.shape[1])
 
 
 @_jit
@@ -299,8 +390,9 @@ def step_once(rho, F, D, inv_gamma, law):
 
 
 @_jit
-def _first_bad_site(rho):
-    for i in range(rho.shape[0]):
+def _first_bad_site(rho, hi):
+    """First 0-based site among ``rho[0..hi-1]`` outside the range (or NaN), or -1."""
+    for i in range(hi):
         r = rho[i]
         if not (r >= _LO and r <= _HI):
             return i
@@ -312,7 +404,7 @@ def _first_bad_site(rho):
 
 @_jit
 def _advance_rows(rho, lo, hi, nsteps, D, inv_gamma, law, check_range, status, bad_step,
-                  bad_site, flush):
+                  bad_site, flush, track):
     """Advance seeds ``lo..hi-1`` of ``rho[n, L]`` in place (one thread, no GIL)."""
     L = rho.shape[1]
     mxcsr = get_mxcsr()
@@ -323,12 +415,13 @@ def _advance_rows(rho, lo, hi, nsteps, D, inv_gamma, law, check_range, status, b
         if status[j] != 0:
             continue
         _fill_walled(buf, rho[j])
-        k = _steps(buf, nsteps, D, inv_gamma, law, check_range)
+        top = _start_top(rho[j], track)
+        k, top = _steps(buf, top, nsteps, D, inv_gamma, law, check_range, track)
         _unwall(buf, rho[j])
         if k != 0:
             status[j] = 1
             bad_step[j] = k
-            bad_site[j] = _first_bad_site(rho[j])
+            bad_site[j] = _first_bad_site(rho[j], L)
     set_mxcsr(mxcsr)
 
 
@@ -375,6 +468,11 @@ def _in_blocks(kernel, rho, args):
             f.result()
 
 
+def _tracking(D):
+    """Track the top? :data:`TRACK_TOP`, and D finite (+0 + D * 0 is +0 for finite D only)."""
+    return bool(TRACK_TOP) and math.isfinite(float(D))
+
+
 def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site):
     """Advance every seed of ``rho[n, L]`` by ``nsteps`` steps of Eq. (10), in place.
 
@@ -401,6 +499,10 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
 
     Notes
     -----
+    Each seed is updated only up to its top-most site that is not +0.0 (the sites above
+    stay +0.0 in the full step too, bit for bit; :data:`TRACK_TOP`), and that top is
+    lowered after every step.
+
     Threads come from a small pool of Python threads rather than numba's ``prange``
     (:func:`advance_prange`, same results): numba's OpenMP layer spin-waits at its
     barrier, and on a machine shared with other processes the two-thread speed-up of
@@ -408,21 +510,22 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
     (``benchmarks/map_throughput.py`` measures both).
     """
     args = (int(nsteps), float(D), 1.0 / float(gamma), int(law), bool(check_range),
-            status, bad_step, bad_site, bool(FLUSH_DENORMALS))
+            status, bad_step, bad_site, bool(FLUSH_DENORMALS), _tracking(D))
     _in_blocks(_advance_rows, rho, args)
 
 
 @_pjit
 def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site,
-                   flush=True):
+                   flush=True, track=True):
     """:func:`advance` with the seeds spread over numba's threading layer (``prange``).
 
-    Same arguments (``flush`` plays :data:`FLUSH_DENORMALS`) and, bitwise, the same
-    results; kept for jitted callers and for the thread-scaling comparison of
-    ``benchmarks/map_throughput.py``.
+    Same arguments (``flush`` plays :data:`FLUSH_DENORMALS`, ``track`` :data:`TRACK_TOP`)
+    and, bitwise, the same results; kept for jitted callers and for the thread-scaling
+    comparison of ``benchmarks/map_throughput.py``.
     """
     n, L = rho.shape
     inv_gamma = 1.0 / gamma
+    track = track and np.isfinite(D)
     for j in nb.prange(n):
         if status[j] != 0:
             continue
@@ -431,20 +534,27 @@ def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, ba
             set_mxcsr(mxcsr | _FTZ_DAZ)
         buf = np.empty(L + 2)
         _fill_walled(buf, rho[j])
-        k = _steps(buf, nsteps, D, inv_gamma, law, check_range)
+        top = _start_top(rho[j], track)
+        k, top = _steps(buf, top, nsteps, D, inv_gamma, law, check_range, track)
         _unwall(buf, rho[j])
         set_mxcsr(mxcsr)
         if k != 0:
             status[j] = 1
             bad_step[j] = k
-            bad_site[j] = _first_bad_site(rho[j])
+            bad_site[j] = _first_bad_site(rho[j], L)
 
 
 @_jit
-def _interface_gap(rho, threshold):
+def _interface_gap(rho, threshold, top):
+    """(b, rho(b) - rho(b+1)): b the top-most site with rho > threshold, sites <= top.
+
+    The sites above ``top`` are +0.0, above any threshold >= 0; with a negative (or NaN)
+    threshold the scan starts at L, as in the full column.
+    """
     L = rho.shape[0]
     b = 0
-    for i in range(L - 1, -1, -1):
+    start = top if threshold >= 0.0 else L
+    for i in range(start - 1, -1, -1):
         if rho[i] > threshold:
             b = i + 1
             break
@@ -456,7 +566,7 @@ def _interface_gap(rho, threshold):
 
 @_jit
 def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, max_steps,
-                     check_range, t_origin, status, bad_step, bad_site, flush):
+                     check_range, t_origin, status, bad_step, bad_site, flush, track):
     L = rho.shape[1]
     mxcsr = get_mxcsr()
     if flush:
@@ -465,18 +575,19 @@ def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, m
     for j in range(lo, hi):
         _fill_walled(buf, rho[j])
         r = buf[1:L + 1]
-        prev = _interface_gap(r, threshold)[1]
+        top = _start_top(rho[j], track)
+        prev = _interface_gap(r, threshold, top)[1]
         t = 0
         found = False
         while t < max_steps:
-            bad = _steps(buf, 1, D, inv_gamma, law, check_range)
+            bad, top = _steps(buf, top, 1, D, inv_gamma, law, check_range, track)
             t += 1
             if bad != 0:
                 status[j] = 1
                 bad_step[j] = t
-                bad_site[j] = _first_bad_site(r)
+                bad_site[j] = _first_bad_site(r, L)
                 break
-            g = _interface_gap(r, threshold)[1]
+            g = _interface_gap(r, threshold, top)[1]
             if prev < gap_threshold <= g:
                 found = True
                 break
@@ -497,16 +608,18 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
     state is left at that step and ``t_origin`` set. A seed that does not reach it within
     ``max_steps`` gets ``status = 2``; a range failure (with ``check_range``) sets
     ``status = 1``, ``bad_step`` and ``bad_site`` as in :func:`advance`. The steps are
-    those of :func:`advance` (Eq. (10)), bitwise; seeds are spread over threads likewise.
+    those of :func:`advance` (Eq. (10)), bitwise, updating only up to the top-most site
+    that is not +0.0, from where the interface scan starts too; seeds are spread over
+    threads likewise.
     """
     args = (float(D), 1.0 / float(gamma), int(law), float(gap_threshold), float(threshold),
             int(max_steps), bool(check_range), t_origin, status, bad_step, bad_site,
-            bool(FLUSH_DENORMALS))
+            bool(FLUSH_DENORMALS), _tracking(D))
     _in_blocks(_gap_origin_rows, rho, args)
 
 
 @_jit
-def reduce_observables(rho, threshold, H, interface, gap, bad_site):
+def reduce_observables(rho, threshold, H, interface, gap, bad_site, track=True):
     """Observables of the state of Eq. (10) for every seed, at an output time.
 
     Parameters
@@ -518,6 +631,10 @@ def reduce_observables(rho, threshold, H, interface, gap, bad_site):
     H, interface, gap, bad_site : ndarray, shape (n,)
         Outputs: H = sum_z z rho(z), b, the gap rho(b) - rho(b+1), and the first 0-based
         site outside [0, 1] (beyond :data:`RANGE_TOL`) or not finite, or -1.
+    track : bool, optional
+        Sum and scan only up to the top-most site that is not +0.0 (default; the sites
+        above add +0.0 to H and are neither above a threshold >= 0 nor out of range, so
+        the results are bitwise those of the full column, ``track=False``).
 
     Notes
     -----
@@ -527,11 +644,12 @@ def reduce_observables(rho, threshold, H, interface, gap, bad_site):
     n, L = rho.shape
     for j in range(n):
         r = rho[j]
+        top = _start_top(r, track)
         h = 0.0
-        for i in range(L):
+        for i in range(top):
             h += (i + 1) * r[i]
         H[j] = h
-        b, g = _interface_gap(r, threshold)
+        b, g = _interface_gap(r, threshold, top)
         interface[j] = b
         gap[j] = g
-        bad_site[j] = _first_bad_site(r)
+        bad_site[j] = _first_bad_site(r, top)

@@ -101,7 +101,7 @@ def solve_map(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
             if np.any(status == 1):
                 _raise_unstable(scene, seeds, status, bad_step, bad_site, base + done, rho)
             done = int(steps[k])
-        K.reduce_observables(rho, scene.interface_threshold, h, b, g, bad)
+        K.reduce_observables(rho, scene.interface_threshold, h, b, g, bad, bool(K.TRACK_TOP))
         if np.any(bad >= 0):
             status[:] = np.where(bad >= 0, 1, 0)
             bad_site[:] = bad
