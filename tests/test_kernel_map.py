@@ -2,21 +2,27 @@
 
 Covers every kernel variant: both mobilities, ``check_range`` on and off, one and two
 threads, the hand-written exp over its whole argument range (denormals, underflow,
-overflow) against ``math.exp``, and that LLVM really vectorised the hot loops. No
-timing asserts: speed is measured by ``benchmarks/map_throughput.py``.
+overflow) against ``math.exp``, that LLVM really vectorised the hot loops, and that
+updating only the occupied part of the column (``TRACK_TOP``) gives bitwise the full
+column's numbers on random states. No timing asserts: speed is measured by
+``benchmarks/map_throughput.py``.
 """
 
 from __future__ import annotations
 
 import math
 import re
+from contextlib import contextmanager
 
 import numba
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from granlog.kernels import fastmath as FM
 from granlog.kernels import map as K
+from granlog.mobility import stability_bound
 
 # ------------------------------------------------------------------ plain-numpy twins
 
@@ -498,3 +504,230 @@ def _advance_copy(rho0, nsteps):
     rho = rho0.copy()
     K.advance(rho, nsteps, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(rho.shape[0]))
     return rho
+
+
+# ------------------------------------------------------------------ the occupied top
+#
+# The kernels update a seed only up to its top-most site that is not +0.0 (TRACK_TOP).
+# The reference is the same kernel with TRACK_TOP = False: the full column of granlog
+# 0.1 (the loop over all L + 1 faces every step, never shortened), whose arithmetic the
+# shipped-scene digests pin to 0.1.0 (tests/test_shipped_scenes.py). The two must agree
+# bit for bit, on any state.
+
+TINY = np.finfo(float).tiny
+
+
+@contextmanager
+def kernel_mode(track, flush=True):
+    old = K.TRACK_TOP, K.FLUSH_DENORMALS
+    K.TRACK_TOP, K.FLUSH_DENORMALS = track, flush
+    try:
+        yield
+    finally:
+        K.TRACK_TOP, K.FLUSH_DENORMALS = old
+
+
+def bits(a):
+    return np.ascontiguousarray(a).view(np.int64)
+
+
+def top_of(rho):
+    """z of the top-most site that is not +0.0 (0 if none), per row, from the bits."""
+    rho = np.atleast_2d(rho)
+    out = []
+    for r in rho:
+        nz = np.flatnonzero(bits(r) != 0)
+        out.append(int(nz[-1]) + 1 if nz.size else 0)
+    return np.array(out)
+
+
+def random_state(rng, L, kind):
+    """Densities in [0, 1] with the features that could break the top tracking."""
+    lo = rng.uniform(0.0, 0.6)
+    rho = rng.uniform(lo, rng.uniform(lo, 1.0) + 1e-3, L).clip(0.0, 1.0)
+    if kind in ("empty_top", "all"):              # an empty top of random height
+        rho[L - int(rng.integers(0, L + 1)):] = 0.0
+    if kind in ("holes", "all"):                  # zeros (and -0.0) in the middle
+        for _ in range(int(rng.integers(1, 4))):
+            a = int(rng.integers(0, L))
+            rho[a:a + int(rng.integers(1, max(2, L // 4)))] = 0.0
+        rho[rng.integers(0, L, 2)] = -0.0
+    if kind in ("denormal", "all"):               # denormals, tiny values, exact 1
+        k = rng.integers(0, L, max(1, L // 8))
+        rho[k] = rng.choice([5e-324, 1e-320, 1e-310, TINY, 1e-300, 1.0, -0.0], k.size)
+        top = top_of(rho)[0]
+        if top > 0:                               # a denormal right at the top
+            rho[top - 1] = 4e-320
+    return rho
+
+
+@st.composite
+def scenes(draw):
+    law = draw(st.sampled_from(["exponential", "fermi"]))
+    gamma = draw(st.floats(0.2, 3.0))
+    D = draw(st.floats(0.05, 1.0)) * stability_bound(gamma, law)
+    L = draw(st.integers(1, 300))
+    n = draw(st.integers(1, 3))
+    kind = draw(st.sampled_from(["uniform", "empty_top", "holes", "denormal", "all"]))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    rho = np.stack([random_state(rng, L, kind) for _ in range(n)])
+    return law, gamma, D, rho
+
+
+def _run(fn, rho0, nsteps, D, gamma, law, check_range, track, flush):
+    rho = rho0.copy()
+    out = outcome(rho.shape[0])
+    with kernel_mode(track, flush), np.errstate(all="ignore"):
+        if fn == "advance_prange":
+            K.advance_prange(rho, nsteps, D, gamma, K.LAW_CODES[law], check_range, *out,
+                             flush, track)
+        else:
+            K.advance(rho, nsteps, D, gamma, K.LAW_CODES[law], check_range, *out)
+    return rho, out
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scene=scenes(), nsteps=st.integers(1, 3000),
+       fn=st.sampled_from(["advance", "advance_prange"]), check_range=st.booleans(),
+       flush=st.booleans())
+def test_top_tracking_is_bitwise_the_full_column(scene, nsteps, fn, check_range, flush):
+    law, gamma, D, rho0 = scene
+    new, out_new = _run(fn, rho0, nsteps, D, gamma, law, check_range, True, flush)
+    old, out_old = _run(fn, rho0, nsteps, D, gamma, law, check_range, False, flush)
+    np.testing.assert_array_equal(bits(new), bits(old))
+    for a, b in zip(out_new, out_old, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # and the tracked run obeys the model's exact invariants: above the top all stays 0
+    above = np.arange(rho0.shape[1])[None, :] >= top_of(rho0)[:, None]
+    assert np.all(bits(new)[above] == 0)
+    assert np.all(top_of(new) <= top_of(rho0))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scene=scenes(), gap_threshold=st.floats(0.05, 0.9), check_range=st.booleans())
+def test_gap_origin_with_top_tracking_is_bitwise_the_full_column(scene, gap_threshold,
+                                                                 check_range):
+    law, gamma, D, rho0 = scene
+    res = {}
+    for track in (True, False):
+        rho = rho0.copy()
+        t0 = np.zeros(rho.shape[0], np.int64)
+        out = outcome(rho.shape[0])
+        with kernel_mode(track):
+            K.find_gap_origin(rho, D, gamma, K.LAW_CODES[law], gap_threshold, 1e-6, 3000,
+                              check_range, t0, *out)
+        res[track] = (bits(rho).copy(), t0, *out)
+    for a, b in zip(res[True], res[False], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def _observables_reference(rho, threshold):
+    """H, b, gap, first bad site over the full column, in plain Python (same roundings)."""
+    H, b, g, bad = [], [], [], []
+    for r in np.atleast_2d(rho):
+        h = 0.0
+        for i, v in enumerate(r.tolist()):
+            h += (i + 1) * v
+        H.append(h)
+        occ = np.flatnonzero(r > threshold)
+        bi = int(occ[-1]) + 1 if occ.size else 0
+        b.append(bi)
+        g.append(0.0 if bi == 0 else r[bi - 1] - (r[bi] if bi < r.size else 0.0))
+        out = np.flatnonzero(~((r >= -K.RANGE_TOL) & (r <= 1.0 + K.RANGE_TOL)))
+        bad.append(int(out[0]) if out.size else -1)
+    return np.array(H), np.array(b), np.array(g), np.array(bad)
+
+
+@settings(max_examples=60, deadline=None)
+@given(scene=scenes(), threshold=st.sampled_from([1e-6, 0.05, 0.0, 1e-310, -1.0]),
+       spoil=st.booleans())
+def test_reduce_observables_with_top_tracking_is_bitwise_the_full_column(scene, threshold,
+                                                                         spoil):
+    rho = scene[3]
+    if spoil:                                    # out-of-range and NaN sites below the top
+        rho = rho.copy()
+        rho[:, rho.shape[1] // 2] = np.nan
+        rho[:, 0] = 1.5
+    ref = _observables_reference(rho, threshold)
+    for track in (True, False):
+        n = rho.shape[0]
+        got = (np.empty(n), np.empty(n, np.int64), np.empty(n), np.empty(n, np.int64))
+        K.reduce_observables(rho, threshold, *got, track)
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_array_equal(bits(np.asarray(a, np.float64))
+                                          if a.dtype.kind == "f" else a,
+                                          bits(b) if b.dtype.kind == "f" else b)
+
+
+@pytest.mark.parametrize("law", ["exponential", "fermi"])
+@pytest.mark.parametrize("check_range", [False, True])
+def test_the_tracked_top_is_exact_after_every_step(law, check_range):
+    # the paper's setting: the column compacts and its top comes down by hundreds of sites
+    L = 400
+    gamma = 1.0
+    buf = np.concatenate([[1.0], uniform([9], L)[0], [0.0]])
+    top = L
+    tops = [top]
+    for _ in range(300):
+        k, top = K._steps(buf, top, 7, 1.0, 1.0 / gamma, K.LAW_CODES[law], check_range, True)
+        assert k == 0
+        assert top == top_of(buf[1:L + 1])[0]   # exactly the top-most site not +0.0
+        assert np.all(bits(buf[top + 1:L + 2]) == 0)
+        tops.append(top)
+    assert tops[-1] < 0.8 * L                    # and it did come down
+    assert np.all(np.diff(tops) <= 0)
+
+
+def test_top_tracking_edge_states():
+    L = 40
+    cases = {
+        "empty": np.zeros(L),
+        "one grain at the top": np.r_[np.zeros(L - 1), 0.3],
+        "-0.0 at the top": np.r_[uniform([1], L - 5)[0], np.zeros(4), -0.0],
+        "denormal top": np.r_[uniform([2], L - 5)[0], 0.0, 5e-324, 0.0, 1e-310, 0.0],
+        "full of ones": np.ones(L),
+        "NaN at the top": np.r_[uniform([3], L - 3)[0], np.nan, 0.0, 0.0],
+    }
+    for name, r in cases.items():
+        rho0 = r[None, :].copy()
+        for flush in (True, False):
+            new, _ = _run("advance", rho0, 50, 0.9, 1.2, "exponential", False, True, flush)
+            old, _ = _run("advance", rho0, 50, 0.9, 1.2, "exponential", False, False, flush)
+            np.testing.assert_array_equal(bits(new), bits(old), err_msg=name)
+    # -0.0 is occupied: the full column turns it into +0.0 in the first step
+    rho = cases["-0.0 at the top"][None, :].copy()
+    h = np.empty(1, np.int64)
+    K.occupied_height(rho, h)
+    assert h[0] == L
+    K.advance(rho, 1, 0.9, 1.2, K.EXPONENTIAL, False, *outcome(1))
+    assert bits(rho)[0, -1] == 0
+
+
+def test_non_finite_D_turns_tracking_off():
+    # +0 + D * 0 is NaN for D = inf: the empty sites change, so the full column runs
+    rho0 = np.r_[uniform([4], 20)[0], np.zeros(10)][None, :]
+    for D in (np.inf, np.nan):
+        new, _ = _run("advance", rho0, 3, D, 1.0, "exponential", False, True, True)
+        old, _ = _run("advance", rho0, 3, D, 1.0, "exponential", False, False, True)
+        np.testing.assert_array_equal(bits(new), bits(old))
+        pr, _ = _run("advance_prange", rho0, 3, D, 1.0, "exponential", False, True, True)
+        np.testing.assert_array_equal(bits(pr), bits(old))
+        assert np.isnan(new[0, -1])
+
+
+def test_tracked_advance_equals_the_two_pass_full_step():
+    # an independent full-column implementation: step_once (flux array, then update),
+    # bitwise equal to advance wherever no denormal occurs. With D = 1 the top empties
+    # without passing through the denormals: a nearly empty top site has m(alpha) = 1
+    # to the last bit, so it gives all of itself to the site below, rho - rho = 0.
+    rho0 = uniform([5], 200)
+    rho = rho0.copy()
+    K.advance(rho, 4000, 1.0, 1.0, K.EXPONENTIAL, False, *outcome(1))
+    assert top_of(rho)[0] < 170
+    r = rho0[0].copy()
+    F = np.empty(201)
+    for _ in range(4000):
+        K.step_once(r, F, 1.0, 1.0, K.EXPONENTIAL)
+    assert not np.any((r > 0) & (r < TINY))
+    np.testing.assert_array_equal(bits(r), bits(rho[0]))

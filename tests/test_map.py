@@ -190,3 +190,39 @@ def test_fermi_exactly_at_one_over_m0_can_round_negative():
               times=[0, 1], profiles=True, check=False)
     ds = granlog.run(s, progress=False)
     assert ds.rho.values.min() < 0.0
+
+
+def _run_digest(scene, track, monkeypatch):
+    from _digest import digest_dataset
+
+    from granlog.kernels import map as K
+
+    monkeypatch.setattr(K, "TRACK_TOP", track)
+    return digest_dataset(granlog.run(scene, progress=False))
+
+
+@pytest.mark.parametrize("law", ["exponential", "fermi"])
+@pytest.mark.parametrize("case", range(4))
+def test_top_tracking_gives_the_full_column_numbers_bitwise(law, case, monkeypatch):
+    # granlog.run with the kernels updating the occupied part of the column only
+    # (TRACK_TOP, the default) against the full column of granlog 0.1, on random scenes
+    rng = np.random.default_rng(500 + case + (10 if law == "fermi" else 0))
+    gamma = float(rng.uniform(0.3, 3.0))
+    D = float(rng.uniform(0.2, 1.0)) * granlog.stability_bound(gamma, law)
+    L = int(rng.integers(16, 160))
+    n = int(rng.integers(1, 4))
+    initial = "uniform"
+    if case % 2:                                 # empty tops, holes, denormals
+        initial = rng.uniform(0.0, 1.0, (n, L))
+        for j in range(n):
+            initial[j, L - int(rng.integers(0, L // 2)):] = 0.0
+            a = int(rng.integers(0, L // 2))
+            initial[j, a:a + 5] = 0.0
+            initial[j, rng.integers(0, L, 4)] = [5e-324, 1e-310, 1e-300, 1.0]
+    s = Scene(L=L, gamma=gamma, D=D, mobility=law, initial=initial, seeds=n,
+              t_max=float(rng.integers(100, 20_000)), n_times=12, profiles=True,
+              origin="gap" if case >= 2 else "start", gap_threshold=0.5,
+              origin_max=50_000, check=bool(case % 3))
+    new = _run_digest(s, True, monkeypatch)
+    old = _run_digest(s, False, monkeypatch)
+    assert new == old
