@@ -19,6 +19,15 @@ Measured on the same machine, in the same process, one after the other:
    two themselves (how well "the plain formula" defines the result).
 6. **End to end**: ``granlog.run`` on 16 seeds (both threads) against the bare kernel,
    i.e. the cost of the driver's per-output-time work.
+7. **Occupied part only** (issue 18): the occupied height of the paper scene at the gap
+   origin and later; one step of its t = 1e5 state against a column that stays full
+   (uniform [0.9, 0.99]), with the default kernel (only up to the top-most site not
+   +0.0) and with the full column (``TRACK_TOP = False``, the loop of granlog 0.1);
+   and ``granlog.run`` of the shipped paper scenes both ways (shortened in quick mode).
+
+Sections 1-4 run the kernel on the full column (``TRACK_TOP = False``): they measure the
+cost per site computed, as the peers compute every site; section 7 measures what
+skipping the empty top saves. Sections 5 and 6 run the default kernel.
 
 Timing: every figure is the minimum over many short repeats (a few ms each), so that
 other processes on a shared machine (the load average is recorded) rarely hit a repeat;
@@ -46,7 +55,7 @@ __all__ = ["main", "machine_info", "measure"]
 
 L_REF = 1024
 GOALS = {"ns_per_update": 1.0, "ratio_to_numpy": 10.0, "rel_diff": 1e-12,
-         "two_thread_speedup": 1.7}
+         "two_thread_speedup": 1.7, "top_tracking_ratio": 1 / 1.7, "paper_scene_speedup": 1.5}
 
 
 # ------------------------------------------------------------------ helpers
@@ -93,14 +102,31 @@ def measure(cases, *, repeats):
             for k, v in times.items()}
 
 
-def _granlog_call(rho, D=1.0, gamma=1.0, law=0, check_range=False, variant="advance"):
+def _granlog_call(rho, D=1.0, gamma=1.0, law=0, check_range=False, variant="advance",
+                  track=False, reset=None):
+    """``call(nsteps)`` advancing ``rho`` by the kernel.
+
+    ``track`` is :data:`granlog.kernels.map.TRACK_TOP` for the call: False (the full
+    column, as the peers of :mod:`benchmarks.reference` compute it) unless said;
+    ``reset``, a state copied into ``rho`` before every call, keeps the state fixed.
+    """
     from granlog.kernels import map as K
 
     st, bs, bsite = _outcome(rho.shape[0])
-    fn = getattr(K, variant)
 
     def call(nsteps):
-        fn(rho, nsteps, D, gamma, law, check_range, st, bs, bsite)
+        if reset is not None:
+            rho[...] = reset
+        old = K.TRACK_TOP
+        K.TRACK_TOP = track
+        try:
+            if variant == "advance_prange":
+                K.advance_prange(rho, nsteps, D, gamma, law, check_range, st, bs, bsite,
+                                 K.FLUSH_DENORMALS, track)
+            else:
+                getattr(K, variant)(rho, nsteps, D, gamma, law, check_range, st, bs, bsite)
+        finally:
+            K.TRACK_TOP = old
         if np.any(st):
             raise RuntimeError("benchmark state went unstable")
     return call
@@ -328,6 +354,129 @@ def _l_curve(quick):
             row["ratio_to_numpy"] = row["numpy_ns"] / row["granlog_ns"]
         out.append(row)
     return out
+
+
+def _paper_states(quick):
+    """The paper scene's states (L = 1024, uniform [0, 1], gamma = D = 1, 4 seeds).
+
+    Returns the occupied heights (top-most site not +0.0) and interfaces at the gap
+    origin (gap rising to 0.8), at t = 1e5 after it (and 1e6 in full mode), and the
+    states at t = 1e5.
+    """
+    from granlog.kernels import map as K
+
+    n = 4
+    rho = _profiles(n, L_REF)
+    t0 = np.zeros(n, np.int64)
+    out = _outcome(n)
+    K.find_gap_origin(rho, 1.0, 1.0, K.EXPONENTIAL, 0.8, 1e-6, 10**6, False, t0, *out)
+    h = np.empty(n, np.int64)
+
+    def heights(label, t):
+        K.occupied_height(rho, h)
+        b = [int(np.flatnonzero(r > 1e-6)[-1]) + 1 for r in rho]
+        return {"at": label, "t": t, "occupied_height": h.tolist(), "interface": b}
+
+    rows = [heights("gap origin", t0.tolist())]
+    done = 0
+    states = None
+    for t in ([100_000] if quick else [100_000, 1_000_000]):
+        K.advance(rho, t - done, 1.0, 1.0, K.EXPONENTIAL, False, *out)
+        done = t
+        rows.append(heights(f"t = {t:g} after the origin", t))
+        if t == 100_000:
+            states = rho.copy()
+    return rows, states
+
+
+def _paper_scene_times(quick):
+    """``granlog.run`` of the shipped paper scenes, occupied part only and full column.
+
+    Both ways in this process, alternating, best of the repeats; the full column is
+    ``TRACK_TOP = False``, the loop of granlog 0.1. Quick mode shortens the scenes.
+    """
+    import numba
+
+    import granlog
+    from granlog.kernels import map as K
+
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    scenes_dir = Path(granlog.__file__).resolve().parent / "scenes"
+    scenes = {}
+    for name in ("paper_fig2", "paper_fig3"):
+        s = granlog.Scene.from_toml(scenes_dir / f"{name}.toml")
+        if quick:
+            s = (s.replace(t_max=20_000.0, n_times=20) if s.times is None else
+                 s.replace(times=[t for t in s.times if t <= 10_240]))
+        scenes[name] = s
+    granlog.run(granlog.Scene(L=64, seeds=2, t_max=10, n_times=2), progress=False)
+    times = {(k, t): [] for k in scenes for t in (True, False)}
+    old = K.TRACK_TOP
+    try:
+        for _ in range(2 if quick else 3):
+            for (name, track), v in times.items():
+                K.TRACK_TOP = track
+                t0 = time.perf_counter()
+                granlog.run(scenes[name], progress=False)
+                v.append(time.perf_counter() - t0)
+    finally:
+        K.TRACK_TOP = old
+    rows = []
+    for name, s in scenes.items():
+        new, full = min(times[(name, True)]), min(times[(name, False)])
+        t_end = s.t_max if s.times is None else max(s.times)
+        rows.append({"scene": name, "seeds": s.n_seeds, "L": s.L, "gamma": s.gamma,
+                     "origin": s.origin, "t_end": float(t_end),
+                     "threads": numba.config.NUMBA_NUM_THREADS,
+                     "tracked_s": new, "full_column_s": full, "speedup": full / new,
+                     "tracked_s_all": times[(name, True)],
+                     "full_column_s_all": times[(name, False)]})
+    return rows
+
+
+def _top_tracking(quick):
+    """Cost of a step when only the occupied part is updated: the t = 1e5 paper state
+    against a column that stays full (uniform [0.9, 0.99]), one thread, interleaved.
+    """
+    import numba
+
+    from granlog.kernels import map as K
+
+    numba.set_num_threads(1)
+    heights, states = _paper_states(quick)
+    paper = states[:1].copy()
+    full = np.random.default_rng(0).uniform(0.9, 0.99, (1, L_REF))
+    K.advance(full, 2000, 1.0, 1.0, K.EXPONENTIAL, False, *_outcome(1))
+    tops = {}
+    h = np.empty(1, np.int64)
+    for label, st in (("paper", paper), ("full", full)):
+        K.occupied_height(st, h)
+        tops[label] = int(h[0])
+    labels = {
+        ("paper", True): "paper state at t = 1e5, occupied part only (default)",
+        ("paper", False): "paper state at t = 1e5, full column (granlog 0.1)",
+        ("full", True): "column that stays full, occupied part only (default)",
+        ("full", False): "column that stays full, full column (granlog 0.1)",
+    }
+    cases = {}
+    for (which, track), label in labels.items():
+        st0 = paper if which == "paper" else full
+        cases[label] = (_granlog_call(st0.copy(), track=track, reset=st0), L_REF, 0.003)
+    rows = measure(cases, repeats=15 if quick else 60)
+    for (which, track), label in labels.items():
+        rows[label]["occupied_height"] = tops[which]
+        rows[label]["sites_updated"] = tops[which] if track else L_REF
+        rows[label]["ns_per_site_updated"] = (rows[label]["ns_min"] * L_REF
+                                              / rows[label]["sites_updated"])
+    p_new = rows[labels[("paper", True)]]["ns_min"]
+    return {
+        "heights": heights,
+        "steps": rows,
+        "ratio_paper_to_full": p_new / rows[labels[("full", True)]]["ns_min"],
+        "speedup_paper_state": rows[labels[("paper", False)]]["ns_min"] / p_new,
+        "scenes": _paper_scene_times(quick),
+        "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+    }
 
 
 def _thread_table(variants, seeds, reps, target_s):
@@ -627,11 +776,50 @@ def _markdown(res, command):
               f"t_max = {ee['t_max']:g}, {ee['n_times']} output times, {ee['threads']} threads",
               "", f"- granlog.run: {ee['run_ns_per_update']:.3f} ns per site update (aggregate)",
               f"- the bare kernel on the same work: {ee['kernel_ns_per_update']:.3f} ns",
-              "", "## Goals (issue 3)", ""]
+              ""]
+    lines += _markdown_top_tracking(res["top_tracking"])
+    lines += ["", "## Goals (issues 3 and 18)", ""]
     for k, v in res["goals"].items():
         lines.append(f"- {k}: {v['value']:.3g} (goal {v['goal']}) -> "
                      f"{'met' if v['met'] else 'NOT met'}")
     return "\n".join(lines) + "\n"
+
+
+def _markdown_top_tracking(tt):
+    lines = ["## Updating only the occupied part of the column (issue 18)", "",
+             "Occupied height (z of the top-most site not +0.0) and interface (top-most "
+             "site above 1e-6) of the paper scene (L = 1024, uniform [0, 1], "
+             "gamma = D = 1), per seed:", "",
+             "| state | t | occupied height | interface |", "|---|---|---|---|"]
+    for r in tt["heights"]:
+        t = r["t"] if isinstance(r["t"], int) else ", ".join(map(str, r["t"]))
+        lines.append(f"| {r['at']} | {t} | {', '.join(map(str, r['occupied_height']))} | "
+                     f"{', '.join(map(str, r['interface']))} |")
+    lines += ["", "One step, one thread, one seed, interleaved (ns per site-step divides the "
+              "time of a step by L = 1024; ns per site updated by the sites the kernel "
+              "updates, the occupied height or L):", "",
+              "| state, kernel | occupied height | ns per site-step (min) | median | "
+              "sites updated | ns per site updated |", "|---|---:|---:|---:|---:|---:|"]
+    for k, r in tt["steps"].items():
+        lines.append(f"| {k} | {r['occupied_height']} | {r['ns_min']:.3f} | "
+                     f"{r['ns_median']:.3f} | {r['sites_updated']} | "
+                     f"{r['ns_per_site_updated']:.3f} |")
+    lines += ["", f"- t = 1e5 paper state / column that stays full, per step: "
+              f"**{tt['ratio_paper_to_full']:.3f}** (goal <= 1/1.7 = 0.588)",
+              f"- t = 1e5 paper state, full column / occupied part: "
+              f"x{tt['speedup_paper_state']:.2f}", "",
+              "`granlog.run` of the shipped paper scenes, both ways in this process, "
+              "alternating (best of the repeats; the full column is `TRACK_TOP = False`, "
+              "the loop of granlog 0.1):", "",
+              "| scene | seeds | t up to | threads | full column | occupied part only | "
+              "speed-up |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for r in tt["scenes"]:
+        lines.append(f"| {r['scene']} (gamma = {r['gamma']:g}, origin {r['origin']}) | "
+                     f"{r['seeds']} | {r['t_end']:g} | {r['threads']} | "
+                     f"{r['full_column_s']:.2f} s | {r['tracked_s']:.2f} s | "
+                     f"x{r['speedup']:.2f} |")
+    lines += ["", f"Load average after this section: {_fmt_load(tt['loadavg'])}."]
+    return lines
 
 
 def main(out_dir, quick=False):
@@ -652,6 +840,7 @@ def main(out_dir, quick=False):
     res["equality"] = _equality(quick)
     res["end_to_end"] = _end_to_end(quick)
     res["compile"] = _compile_times(quick)
+    res["top_tracking"] = _top_tracking(quick)
     res["machine"]["loadavg_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
 
     g = res["peers"]["granlog, exponential"]
@@ -671,6 +860,15 @@ def main(out_dir, quick=False):
         res["goals"]["two-thread speed-up, 16 seeds"] = {
             "value": sp16, "goal": f">= {GOALS['two_thread_speedup']}",
             "met": sp16 >= GOALS["two_thread_speedup"]}
+    tt = res["top_tracking"]
+    res["goals"]["step of the t = 1e5 paper state / step of a full column (issue 18)"] = {
+        "value": tt["ratio_paper_to_full"], "goal": f"<= {GOALS['top_tracking_ratio']:.3f}",
+        "met": tt["ratio_paper_to_full"] <= GOALS["top_tracking_ratio"]}
+    if not quick:
+        for r in tt["scenes"]:
+            res["goals"][f"{r['scene']}: full column time / occupied part only (issue 18)"] = {
+                "value": r["speedup"], "goal": f">= {GOALS['paper_scene_speedup']}",
+                "met": r["speedup"] >= GOALS["paper_scene_speedup"]}
     lc = [r["granlog_ns"] for r in res["l_curve"]]
     comp = res["compile"]
     threads = f"2 threads x{sp16:.2f} at 16 seeds" if sp16 is not None else "1 thread only"
@@ -680,7 +878,10 @@ def main(out_dir, quick=False):
         f"({g['ratio_to_numpy']:.0f}x plain numpy); L = {res['l_curve'][0]['L']}.."
         f"{res['l_curve'][-1]['L']}: {min(lc):.2f}-{max(lc):.2f} ns; {threads}; "
         f"rel. diff {res['equality']['granlog_vs_libm']:.1e} after "
-        f"{res['equality']['n_steps']:g} steps; first call "
+        f"{res['equality']['n_steps']:g} steps; t = 1e5 paper state "
+        f"{tt['ratio_paper_to_full']:.2f} of a full column per step, paper scenes "
+        + ", ".join(f"x{r['speedup']:.2f}" for r in tt["scenes"])
+        + "; first call "
         f"{comp['cold']['advance_first_call_s']:.1f} s"
         f" cold, {comp['cached']['advance_first_call_s']:.2f} s cached"
         + (f"; load average {load[0]:.1f}" if load else "")
