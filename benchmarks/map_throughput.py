@@ -411,24 +411,29 @@ def _paper_scene_times(quick):
         scenes[name] = s
     granlog.run(granlog.Scene(L=64, seeds=2, t_max=10, n_times=2), progress=False)
     times = {(k, t): [] for k in scenes for t in (True, False)}
+    cpu = {k: [] for k in times}
     old = K.TRACK_TOP
     try:
         for _ in range(2 if quick else 3):
             for (name, track), v in times.items():
                 K.TRACK_TOP = track
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 granlog.run(scenes[name], progress=False)
                 v.append(time.perf_counter() - t0)
+                cpu[(name, track)].append(time.process_time() - c0)
     finally:
         K.TRACK_TOP = old
     rows = []
     for name, s in scenes.items():
         new, full = min(times[(name, True)]), min(times[(name, False)])
+        cnew, cfull = min(cpu[(name, True)]), min(cpu[(name, False)])
         t_end = s.t_max if s.times is None else max(s.times)
         rows.append({"scene": name, "seeds": s.n_seeds, "L": s.L, "gamma": s.gamma,
                      "origin": s.origin, "t_end": float(t_end),
                      "threads": numba.config.NUMBA_NUM_THREADS,
                      "tracked_s": new, "full_column_s": full, "speedup": full / new,
+                     "tracked_cpu_s": cnew, "full_column_cpu_s": cfull,
+                     "cpu_speedup": cfull / cnew,
                      "tracked_s_all": times[(name, True)],
                      "full_column_s_all": times[(name, False)]})
     return rows
@@ -809,15 +814,18 @@ def _markdown_top_tracking(tt):
               f"- t = 1e5 paper state, full column / occupied part: "
               f"x{tt['speedup_paper_state']:.2f}", "",
               "`granlog.run` of the shipped paper scenes, both ways in this process, "
-              "alternating (best of the repeats; the full column is `TRACK_TOP = False`, "
-              "the loop of granlog 0.1):", "",
+              "alternating (best of the repeats, wall clock and the process's CPU time, "
+              "which other processes on the machine disturb less; the full column is "
+              "`TRACK_TOP = False`, the loop of granlog 0.1):", "",
               "| scene | seeds | t up to | threads | full column | occupied part only | "
-              "speed-up |", "|---|---:|---:|---:|---:|---:|---:|"]
+              "speed-up | CPU full column | CPU occupied part | CPU speed-up |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in tt["scenes"]:
         lines.append(f"| {r['scene']} (gamma = {r['gamma']:g}, origin {r['origin']}) | "
                      f"{r['seeds']} | {r['t_end']:g} | {r['threads']} | "
                      f"{r['full_column_s']:.2f} s | {r['tracked_s']:.2f} s | "
-                     f"x{r['speedup']:.2f} |")
+                     f"x{r['speedup']:.2f} | {r['full_column_cpu_s']:.2f} s | "
+                     f"{r['tracked_cpu_s']:.2f} s | x{r['cpu_speedup']:.2f} |")
     lines += ["", f"Load average after this section: {_fmt_load(tt['loadavg'])}."]
     return lines
 
