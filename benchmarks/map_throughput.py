@@ -377,15 +377,21 @@ def _paper_states(quick):
         b = [int(np.flatnonzero(r > 1e-6)[-1]) + 1 for r in rho]
         return {"at": label, "t": t, "occupied_height": h.tolist(), "interface": b}
 
-    rows = [heights("gap origin", t0.tolist())]
+    rows = [heights("fig. 2 scene (gamma = 1), gap origin", t0.tolist())]
     done = 0
     states = None
     for t in ([100_000] if quick else [100_000, 1_000_000]):
         K.advance(rho, t - done, 1.0, 1.0, K.EXPONENTIAL, False, *out)
         done = t
-        rows.append(heights(f"t = {t:g} after the origin", t))
+        rows.append(heights(f"fig. 2 scene, t = {t:g} after the origin", t))
         if t == 100_000:
             states = rho.copy()
+    rho = _profiles(n, L_REF)                    # the fig. 3 scene: gamma = 1.8, from t = 0
+    done = 0
+    for t in ([1136, 10240] if quick else [1136, 10240, 102400]):
+        K.advance(rho, t - done, 1.0, 1.8, K.EXPONENTIAL, False, *out)
+        done = t
+        rows.append(heights(f"fig. 3 scene (gamma = 1.8), t = {t}", t))
     return rows, states
 
 
@@ -793,8 +799,8 @@ def _markdown(res, command):
 def _markdown_top_tracking(tt):
     lines = ["## Updating only the occupied part of the column (issue 18)", "",
              "Occupied height (z of the top-most site not +0.0) and interface (top-most "
-             "site above 1e-6) of the paper scene (L = 1024, uniform [0, 1], "
-             "gamma = D = 1), per seed:", "",
+             "site above 1e-6) of the paper scenes (L = 1024, uniform [0, 1], D = 1, "
+             "seeds 0-3), per seed:", "",
              "| state | t | occupied height | interface |", "|---|---|---|---|"]
     for r in tt["heights"]:
         t = r["t"] if isinstance(r["t"], int) else ", ".join(map(str, r["t"]))
