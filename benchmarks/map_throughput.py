@@ -879,10 +879,13 @@ def main(out_dir, quick=False):
         "value": tt["ratio_paper_to_full"], "goal": f"<= {GOALS['top_tracking_ratio']:.3f}",
         "met": tt["ratio_paper_to_full"] <= GOALS["top_tracking_ratio"]}
     if not quick:
+        # CPU time: on a shared machine the wall clock of a 2-thread run mostly measures
+        # when the scheduler gave it the cores (both columns of the table are kept)
         for r in tt["scenes"]:
-            res["goals"][f"{r['scene']}: full column time / occupied part only (issue 18)"] = {
-                "value": r["speedup"], "goal": f">= {GOALS['paper_scene_speedup']}",
-                "met": r["speedup"] >= GOALS["paper_scene_speedup"]}
+            res["goals"][f"{r['scene']}: CPU time, full column / occupied part only "
+                         "(issue 18)"] = {
+                "value": r["cpu_speedup"], "goal": f">= {GOALS['paper_scene_speedup']}",
+                "met": r["cpu_speedup"] >= GOALS["paper_scene_speedup"]}
     lc = [r["granlog_ns"] for r in res["l_curve"]]
     comp = res["compile"]
     threads = f"2 threads x{sp16:.2f} at 16 seeds" if sp16 is not None else "1 thread only"
@@ -894,7 +897,7 @@ def main(out_dir, quick=False):
         f"rel. diff {res['equality']['granlog_vs_libm']:.1e} after "
         f"{res['equality']['n_steps']:g} steps; t = 1e5 paper state "
         f"{tt['ratio_paper_to_full']:.2f} of a full column per step, paper scenes "
-        + ", ".join(f"x{r['speedup']:.2f}" for r in tt["scenes"])
+        + ", ".join(f"x{r['cpu_speedup']:.2f}" for r in tt["scenes"]) + " (CPU time)"
         + "; first call "
         f"{comp['cold']['advance_first_call_s']:.1f} s"
         f" cold, {comp['cached']['advance_first_call_s']:.2f} s cached"
