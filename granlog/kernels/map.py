@@ -50,8 +50,9 @@ How the step is made fast (``docs/benchmarks.md`` has the measurements)
   ``TRACK_TOP = False``, the full column, on random states; the shipped scenes are
   checked against digests written by 0.1.0). The same top bounds the gap-origin search
   (the interface scan starts at ``top``) and :func:`reduce_observables` (H, interface,
-  range check). On the paper scene (L = 1024, uniform [0, 1]) the top is ~620 sites at
-  the gap origin and ~560 at t = 1e5: a step there costs ~0.57 of a full column.
+  range check). On the paper scene (L = 1024, uniform [0, 1], gamma = D = 1) the top is
+  617-645 sites at the gap origin and 553-576 at t = 1e5 (seeds 0-3): a step of that
+  state costs 0.56-0.58 of a step of a full column.
 * The range check of ``check_range`` is a vectorised count, inside the same loop, of
   sites outside [-RANGE_TOL, 1 + RANGE_TOL] (NaN included); only when it is non-zero
   is the first bad site searched.

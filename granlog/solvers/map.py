@@ -3,6 +3,9 @@
 The compiled kernels in :mod:`granlog.kernels.map` advance all seeds between two
 output times; observables are reduced inside the kernel at the output times only.
 Python runs once per output time (for the progress bar and Ctrl-C), never per step.
+The kernels update each seed only up to its top-most site that is not +0.0, bitwise the
+numbers of the full column (:data:`granlog.kernels.map.TRACK_TOP`); ``site_updates``
+still counts L sites per step (the model's work, not the kernel's).
 """
 
 from __future__ import annotations
