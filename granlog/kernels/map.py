@@ -546,16 +546,10 @@ def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, ba
 
 
 @_jit
-def _interface_gap(rho, threshold, top):
-    """(b, rho(b) - rho(b+1)): b the top-most site with rho > threshold, sites <= top.
-
-    The sites above ``top`` are +0.0, above any threshold >= 0; with a negative (or NaN)
-    threshold the scan starts at L, as in the full column.
-    """
+def _interface_gap(rho, threshold):
     L = rho.shape[0]
     b = 0
-    start = top if threshold >= 0.0 else L
-    for i in range(start - 1, -1, -1):
+    for i in range(L - 1, -1, -1):
         if rho[i] > threshold:
             b = i + 1
             break
@@ -563,6 +557,19 @@ def _interface_gap(rho, threshold, top):
         return 0, 0.0
     above = rho[b] if b < L else 0.0
     return b, rho[b - 1] - above
+
+
+@_jit
+def _interface_gap_below(rho, threshold, top):
+    """:func:`_interface_gap` of the sites up to ``top``; ``rho[top:]`` must be +0.0.
+
+    Bitwise that of the whole column for a threshold >= 0: +0.0 is not above it, and an
+    interface at ``top`` subtracts the 0.0 of the cut end instead of the +0.0 above.
+    With a negative (or NaN) threshold the whole column is scanned.
+    """
+    if threshold >= 0.0:
+        return _interface_gap(rho[:top], threshold)
+    return _interface_gap(rho, threshold)
 
 
 @_jit
@@ -577,7 +584,7 @@ def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, m
         _fill_walled(buf, rho[j])
         r = buf[1:L + 1]
         top = _start_top(rho[j], track)
-        prev = _interface_gap(r, threshold, top)[1]
+        prev = _interface_gap_below(r, threshold, top)[1]
         t = 0
         found = False
         while t < max_steps:
@@ -588,7 +595,7 @@ def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, m
                 bad_step[j] = t
                 bad_site[j] = _first_bad_site(r, L)
                 break
-            g = _interface_gap(r, threshold, top)[1]
+            g = _interface_gap_below(r, threshold, top)[1]
             if prev < gap_threshold <= g:
                 found = True
                 break
@@ -650,7 +657,7 @@ def reduce_observables(rho, threshold, H, interface, gap, bad_site, track=True):
         for i in range(top):
             h += (i + 1) * r[i]
         H[j] = h
-        b, g = _interface_gap(r, threshold, top)
+        b, g = _interface_gap_below(r, threshold, top)
         interface[j] = b
         gap[j] = g
         bad_site[j] = _first_bad_site(r, top)
