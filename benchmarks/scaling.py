@@ -13,7 +13,7 @@ Three measurements, all on a ``LocalCluster`` of worker processes (one thread ea
    Profiles stream to the task store and then, block by block, to the archive, so the
    peak must not grow with the size of the sweep.
 
-``python -m benchmarks`` / ``granlog bench --only sweep [--quick]``; writes
+``python -m granlog_benchmarks`` / ``granlog bench --only sweep [--quick]``; writes
 ``scaling.md``, ``scaling.json`` and ``scaling.png``.
 """
 
@@ -42,7 +42,7 @@ def _warm():
 def _timed_sweep(client, scene, seeds_per_task):
     """Wall time of the tasks of ``scene`` on ``client`` (submit to last result)."""
     from granlog.sweep import plan_sweep
-    from granlog.tasks import execute
+    from granlog.sweep.execute import execute
 
     plan = plan_sweep(scene, seeds_per_task=seeds_per_task)
     n_workers = len(client.scheduler_info()["workers"])

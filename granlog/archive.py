@@ -9,15 +9,25 @@ with a file that is missing, truncated or not a granlog archive.
 from __future__ import annotations
 
 import os
-import tempfile
+import threading
+from collections.abc import Hashable, Iterable
 from pathlib import Path
+from typing import Any
 
 import xarray as xr
 
-__all__ = ["to_netcdf", "open_archive", "ArchiveError", "REQUIRED_VARIABLES"]
+from .errors import ArchiveError
+from .outputs import atomic_write
+
+__all__ = ["to_netcdf", "open_archive", "ArchiveError", "REQUIRED_VARIABLES", "NETCDF_LOCK"]
+
+#: Serialises granlog's NetCDF reads and writes within a process: netCDF4 >= 1.6.1 is not
+#: thread-safe, even on different files (pydata/xarray#7079, #9125), and sweep tasks run
+#: in threads under the threaded scheduler or a LocalCluster with processes=False.
+NETCDF_LOCK = threading.RLock()
 
 #: Variables each kind of archive must hold (``granlog_kind`` attribute).
-REQUIRED_VARIABLES = {
+REQUIRED_VARIABLES: dict[str, tuple[str, ...]] = {
     "run": ("density", "H", "mass", "interface", "gap"),
     "fit_knight": ("value", "stderr", "success"),
     "fit_profile": ("value", "stderr", "success"),
@@ -25,12 +35,9 @@ REQUIRED_VARIABLES = {
 }
 
 
-class ArchiveError(ValueError):
-    """A file is not a readable granlog archive; the message names file and problem."""
+def _encoding(ds: xr.Dataset, complevel: int) -> dict[Hashable, dict[str, Any]]:
+    enc: dict[Hashable, dict[str, Any]] = {}
 
-
-def _encoding(ds, complevel):
-    enc = {}
     for name, var in ds.variables.items():
         if var.dtype.kind in "OUS" or var.ndim == 0:
             continue
@@ -42,8 +49,13 @@ def _encoding(ds, complevel):
     return enc
 
 
-def to_netcdf(ds, path, *, complevel=4):
+def to_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], *, complevel: int = 4,
+              inputs: Iterable[str | os.PathLike[str] | None] = ()) -> Path:
     """Write ``ds`` to ``path`` atomically (temporary file in the same folder, then rename).
+
+    The output policy of :mod:`granlog.outputs` applies: an existing path must be a
+    regular file (a symbolic link is written through), the folder must be writable, and
+    on any failure the previous file is intact and no temporary file is left.
 
     Parameters
     ----------
@@ -53,57 +65,25 @@ def to_netcdf(ds, path, *, complevel=4):
         Final file name (``.nc``).
     complevel : int
         zlib level 0-9 (0: no compression). Data are chunked along ``seed``.
+    inputs : paths, optional
+        Files the dataset was made from: ``path`` may not be one of them.
+
+    Raises
+    ------
+    OutputError
+        The path may not be written, or writing failed (one line; nothing is lost).
     """
-    path = Path(path)
-    if not path.parent.exists():
-        raise ArchiveError(f"archive {path}: folder {path.parent} does not exist")
-    if path.is_dir():
-        raise ArchiveError(f"archive {path}: is a folder; give a file name (RUN.nc)")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".nc.tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=_encoding(ds, complevel))
-        # mkstemp makes the file private (0600); give it the mode a plain open() would
-        os.chmod(tmp, 0o666 & ~_umask())
-        _fsync(tmp)  # the data reach the disk before the name does
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync(path.parent)
-    return path
+    encoding = _encoding(ds, complevel)
+
+    def write(tmp: Path) -> None:
+        with NETCDF_LOCK:
+            ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
+
+    return atomic_write(path, write, inputs=inputs, what="archive")
 
 
-def _read_umask():
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-#: The process umask, read once at import (os.umask can only be read by setting it, which
-#: would race with threads creating files).
-_UMASK = _read_umask()
-
-
-def _umask():
-    return _UMASK
-
-
-def _fsync(path):
-    """fsync a file or a folder; folders cannot be opened for this on every OS."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def open_archive(path, *, kind=None, chunks=None):
+def open_archive(path: str | os.PathLike[str], *, kind: str | None = None,
+                 chunks: dict[str, Any] | None = None) -> xr.Dataset:
     """Open a granlog archive.
 
     Parameters
@@ -155,7 +135,7 @@ def open_archive(path, *, kind=None, chunks=None):
 _SIGNATURES = (b"CDF\x01", b"CDF\x02", b"CDF\x05", b"\x89HDF\r\n\x1a\n")
 
 
-def _check_signature(path):
+def _check_signature(path: Path) -> None:
     with open(path, "rb") as f:
         head = f.read(8)
     if not head:
@@ -168,13 +148,14 @@ def _check_signature(path):
 
 
 #: Dimensions of the run variables that every reader relies on.
-_RUN_DIMS = {
+_RUN_DIMS: dict[str, tuple[str, ...]] = {
     "density": ("seed", "time"), "H": ("seed", "time"), "interface": ("seed", "time"),
     "gap": ("seed", "time"), "mass": ("seed",),
 }
 
 
-def _check_contents(ds, path, kind):
+def _check_contents(ds: xr.Dataset, path: Path, kind: str | None) -> None:
+
     if "granlog_version" not in ds.attrs:
         raise ArchiveError(
             f"archive {path}: not a granlog archive (no 'granlog_version' attribute; "

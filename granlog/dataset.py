@@ -9,14 +9,23 @@ dims ``seed``, ``time``, ``z``; variables ``density``, ``H``, ``mass``, ``interf
 from __future__ import annotations
 
 import datetime as _dt
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import xarray as xr
 
-__all__ = ["to_dataset", "scene_attrs", "VARIABLE_META"]
+from ._version import __version__
+
+if TYPE_CHECKING:
+    from .scene import Scene
+    from .solvers.base import SolverResult
+
+__all__ = ["to_dataset", "scene_attrs", "attr_value", "VARIABLE_META"]
 
 #: long_name and units of every variable granlog writes.
-VARIABLE_META = {
+VARIABLE_META: dict[str, tuple[str, str]] = {
     "seed": ("random seed of the initial state", "1"),
     "time": ("model time since the origin (map steps; D t for Eq. (9))", "1"),
     "z": ("lattice site, 1 at the bottom", "1"),
@@ -32,7 +41,7 @@ VARIABLE_META = {
 }
 
 
-def _attr_value(v):
+def attr_value(v: Any) -> Any:
     """A NetCDF-safe attribute value (no bool, None, dict or nested lists)."""
     if isinstance(v, bool | np.bool_):
         return np.int8(v)
@@ -48,11 +57,9 @@ def _attr_value(v):
     return v
 
 
-def scene_attrs(scene):
+def scene_attrs(scene: Scene) -> dict[str, Any]:
     """Dataset attributes that record the scene: every field (NetCDF-safe) and its TOML."""
-    from . import __version__
-
-    attrs = {k: _attr_value(v) for k, v in scene.to_dict().items()}
+    attrs = {k: attr_value(v) for k, v in scene.to_dict().items()}
     attrs["scene_toml"] = scene.to_toml()
     attrs["granlog_version"] = __version__
     attrs["granlog_kind"] = "run"
@@ -60,12 +67,15 @@ def scene_attrs(scene):
     return attrs
 
 
-def _var(dims, data, name, **extra):
+def _var(dims: tuple[str, ...], data: npt.ArrayLike, name: str, **extra: Any) -> xr.Variable:
     long_name, units = VARIABLE_META[name]
     return xr.Variable(dims, data, {"long_name": long_name, "units": units, **extra})
 
 
-def to_dataset(result, scene, seeds, *, solver=None, history=None):
+def to_dataset(result: SolverResult, scene: Scene, seeds: Sequence[int], *,
+               time: npt.ArrayLike | None = None, solver: str | None = None,
+               history: str | None = None) -> xr.Dataset:
+
     """Build the run Dataset from a solver result.
 
     Parameters
@@ -74,17 +84,19 @@ def to_dataset(result, scene, seeds, *, solver=None, history=None):
     scene : Scene
     seeds : list of int
         The ``seed`` coordinate.
+    time : ndarray, optional
+        The ``time`` coordinate (default ``result.time``; a continued run labels its
+        outputs with absolute model times).
     solver : str, optional
         Name of the solver that ran (default ``scene.solver``).
     history : str, optional
         Line for the ``history`` attribute (default: time stamp and command).
     """
-    from . import __version__
-
     L = result.rho_last.shape[-1] if result.rho_last is not None else scene.L
     coords = {
         "seed": _var(("seed",), np.asarray(seeds, dtype=np.int64), "seed"),
-        "time": _var(("time",), np.asarray(result.time, dtype=np.float64), "time"),
+        "time": _var(("time",), np.asarray(result.time if time is None else time,
+                                           dtype=np.float64), "time"),
         "z": _var(("z",), np.arange(1, L + 1, dtype=np.int64), "z"),
     }
     data = {
@@ -106,7 +118,7 @@ def to_dataset(result, scene, seeds, *, solver=None, history=None):
     attrs = scene_attrs(scene)
     attrs["solver"] = solver or scene.solver
     for k, v in result.attrs.items():
-        attrs[f"solver_{k}" if not k.startswith("solver") else k] = _attr_value(v)
+        attrs[f"solver_{k}" if not k.startswith("solver") else k] = attr_value(v)
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     attrs["history"] = history or f"{stamp} granlog {__version__}: run ({attrs['solver']})"
     return xr.Dataset(data, coords=coords, attrs=attrs)

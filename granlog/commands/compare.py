@@ -48,7 +48,7 @@ def _gamma_option(text):
     try:
         return float(text)
     except ValueError:
-        from .._validate import SceneError
+        from ..errors import SceneError
 
         raise SceneError(f"--asymptotic-gamma {text!r}: expected 'run', 'free' or a "
                          "number") from None
@@ -60,12 +60,8 @@ def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
     from pathlib import Path
 
     from .. import compare_laws, open_archive, to_netcdf
-    from ..fit.compare_report import (
-        compare_table,
-        parameter_table,
-        plot_compare,
-        plot_compare_profiles,
-    )
+    from ..fit.compare_report import compare_table, parameter_table
+    from ..plotting import plot_compare, plot_compare_profiles
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -116,8 +112,7 @@ def main(args):
     import shlex
     import sys
 
-    from .._validate import SceneError
-    from ..archive import ArchiveError
+    from ..errors import ArchiveError, SceneError
 
     try:
         res, prof, written = run_compare(

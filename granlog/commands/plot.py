@@ -23,9 +23,8 @@ def add_arguments(p):
 
 def main(args):
     from .. import fit_profile, open_archive
-    from .._validate import SceneError
-    from ..archive import ArchiveError
-    from ..plot import plot_run
+    from ..errors import ArchiveError, SceneError
+    from ..plotting import plot_run
 
     try:
         ds = open_archive(args.run, kind="run")

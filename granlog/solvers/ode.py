@@ -14,15 +14,18 @@ See ``docs/solvers.md`` for the measured work-precision data and limits.
 from __future__ import annotations
 
 import math
+from typing import NoReturn
 
 import numpy as np
+import numpy.typing as npt
 
-from .._validate import SceneError
+from ..errors import SceneError
 from ..kernels import ode as K
 from ..observables import center_of_mass, gap, interface, mean_density
-from .base import SolverFailure, SolverResult
+from .base import Problem, Progress, SolverFailure, SolverResult
 
-__all__ = ["solve_ode", "OdeIntegrator", "METHOD", "MASS_TOL", "MAX_STEPS"]
+__all__ = ["OdeSolver", "SOLVER", "solve_ode", "OdeIntegrator", "METHOD", "MASS_TOL",
+           "MAX_STEPS"]
 
 #: Short description stored in the dataset attrs.
 METHOD = (
@@ -68,7 +71,8 @@ class OdeIntegrator:
         Counters, named by :data:`granlog.kernels.ode.STAT_NAMES`.
     """
 
-    def __init__(self, y0, D, gamma, mobility, rtol, atol, t0=0.0):
+    def __init__(self, y0: npt.ArrayLike, D: float, gamma: float, mobility: str, rtol: float,
+                 atol: float, t0: float = 0.0) -> None:
         self.y = np.array(y0, dtype=np.float64, copy=True)
         L = self.y.shape[0]
         self.D = float(D)
@@ -85,7 +89,8 @@ class OdeIntegrator:
         self.stats = np.zeros(K.N_STATS, dtype=np.int64)
         self.ctrl = np.zeros(3)
 
-    def _call(self, t_end, hmax, watch_gap=False, gap_threshold=1.0, threshold=0.0):
+    def _call(self, t_end: float, hmax: float, watch_gap: bool = False,
+              gap_threshold: float = 1.0, threshold: float = 0.0) -> tuple[int, float, float]:
         attempted = int(self.stats[0] + self.stats[1])
         budget = max(MAX_STEPS - attempted, 1)
         status, t, h = K.advance(
@@ -95,7 +100,7 @@ class OdeIntegrator:
         )
         return int(status), float(t), float(h)
 
-    def _fail(self, status, t, h, what):
+    def _fail(self, status: int, t: float, h: float, what: str) -> NoReturn:
         y = self.y
         b = int(interface(y))
         raise SolverFailure(
@@ -108,7 +113,7 @@ class OdeIntegrator:
             time=t,
         )
 
-    def advance_to(self, t_end, what="ode"):
+    def advance_to(self, t_end: float, what: str = "ode") -> None:
         """Integrate to ``t_end`` exactly; raise :class:`SolverFailure` if it cannot."""
         if t_end <= self.t:
             return
@@ -118,7 +123,8 @@ class OdeIntegrator:
             self._fail(status, t, h, what)
         self.t, self.h = float(t_end), h
 
-    def find_gap_origin(self, gap_threshold, threshold, t_limit, what="ode"):
+    def find_gap_origin(self, gap_threshold: float, threshold: float, t_limit: float,
+                        what: str = "ode") -> float:
         """Integrate until the interface gap first rises through ``gap_threshold``.
 
         The gap is rho(b) - rho(b+1) at the interface b, the top-most site with
@@ -152,7 +158,7 @@ class OdeIntegrator:
                     time=self.t,
                 )
 
-    def _bisect_origin(self, h_cross, thr, threshold):
+    def _bisect_origin(self, h_cross: float, thr: float, threshold: float) -> float:
         lo, hi = 0.0, h_cross
         y_hi = self._trial(hi)
         tol = ORIGIN_TOL * max(1.0, self.t)
@@ -170,7 +176,7 @@ class OdeIntegrator:
         self.h = h_cross
         return self.t
 
-    def _trial(self, h):
+    def _trial(self, h: float) -> npt.NDArray[np.float64]:
         """One RODAS4 step of size ``h`` from the current state (state unchanged)."""
         y = self.y.copy()
         t_end = self.t + h
@@ -185,7 +191,9 @@ class OdeIntegrator:
         return y
 
 
-def _check_times(times, t_base, seed):
+def _check_times(times: npt.NDArray[np.float64], t_base: float,
+                 seed: int) -> npt.NDArray[np.float64]:
+
     """Absolute output times must be distinct in float64 and steppable."""
     ta = t_base + times
     if ta.size > 1:
@@ -201,25 +209,18 @@ def _check_times(times, t_base, seed):
     return ta
 
 
-def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
+def solve_ode(problem: Problem, progress: Progress | None = None) -> SolverResult:
     """Integrate the lattice equation Eq. (9) for every seed; observables at ``times``.
 
     Parameters
     ----------
-    scene : Scene
-        Uses ``D, gamma, mobility, rtol, atol, origin, gap_threshold,
-        interface_threshold, origin_max, profiles``.
-    rho0 : ndarray, shape (n, L)
-        Initial profiles (copied).
-    times : ndarray, shape (T,)
-        Output times relative to the origin, non-decreasing, >= 0.
+    problem : Problem
+        Uses ``rho0`` (copied), ``times`` (relative to the origin, sorted, >= 0),
+        ``seeds``, ``t_start``, ``mass``, ``D, gamma, mobility, rtol, atol, origin,
+        gap_threshold, interface_threshold, origin_max, profiles``.
     progress : callable, optional
         ``progress(dt)`` is called with the model time advanced (divided by the number
         of seeds, which run one after the other), so that the total is ``times[-1]``.
-    seeds : list of int, optional
-        Seed labels, for messages.
-    t_start : ndarray, shape (n,), optional
-        Absolute model time of ``rho0`` (continuing an archive); default 0.
 
     Returns
     -------
@@ -238,7 +239,7 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
         than ``MASS_TOL`` relative; the message gives the time reached and the
         diagnosis.
     SceneError
-        When output times cannot be resolved in float64 or ``rho0`` is malformed.
+        When output times cannot be resolved in float64.
 
     Notes
     -----
@@ -248,39 +249,32 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
     site after the step, which conserves the mass. RODAS4 conserves the mass exactly
     (every column of the Jacobian sums to zero), so B drifts only by round-off.
     """
-    rho0 = np.asarray(rho0, dtype=np.float64)
-    if rho0.ndim != 2 or rho0.shape[1] != scene.L:
-        raise SceneError(f"rho0 has shape {rho0.shape}: expected (n_seeds, {scene.L})")
-    if not np.all(np.isfinite(rho0)) or rho0.min() < 0 or rho0.max() > 1:
-        raise SceneError("rho0 holds densities outside [0, 1] or non-finite values")
-    times = np.asarray(times, dtype=np.float64)
-    if times.ndim != 1 or times.size == 0 or times[0] < 0 or np.any(np.diff(times) < 0):
-        raise SceneError(f"times must be a non-empty, sorted array of times >= 0 (got {times!r})")
+    rho0, times = problem.rho0, problem.times
     n, L = rho0.shape
     T = times.size
-    seeds = list(range(n)) if seeds is None else list(seeds)
-    base = np.zeros(n) if t_start is None else np.asarray(t_start, dtype=np.float64)
-    B = rho0.sum(axis=1)
+    seeds = list(problem.seeds)
+    base = problem.t_start
+    B = problem.start_mass()
 
     H = np.empty((n, T))
     iface = np.empty((n, T), dtype=np.int64)
     gp = np.empty((n, T))
-    prof = np.empty((n, T, L)) if scene.profiles else None
+    prof = np.empty((n, T, L)) if problem.profiles else None
     rho_last = np.empty((n, L))
     t_last = np.empty(n)
-    t_origin = np.empty(n) if scene.origin == "gap" else None
+    t_origin = np.empty(n) if problem.origin == "gap" else None
     stats = np.zeros((n, K.N_STATS), dtype=np.int64)
     drift = np.zeros(n)
     h_over_t = np.zeros(n)
 
     for j in range(n):
         what = f"ode, seed {seeds[j]}"
-        it = OdeIntegrator(rho0[j], scene.D, scene.gamma, scene.mobility, scene.rtol,
-                           scene.atol, t0=base[j])
+        it = OdeIntegrator(rho0[j], problem.D, problem.gamma, problem.mobility, problem.rtol,
+                           problem.atol, t0=base[j])
         t0 = float(base[j])
         if t_origin is not None:
-            t0 = it.find_gap_origin(scene.gap_threshold, scene.interface_threshold,
-                                    base[j] + scene.origin_max, what=what)
+            t0 = it.find_gap_origin(problem.gap_threshold, problem.interface_threshold,
+                                    base[j] + problem.origin_max, what=what)
             t_origin[j] = t0
         ta = _check_times(times, t0, seeds[j])
         prev = 0.0
@@ -288,7 +282,7 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
             it.advance_to(ta[k], what=what)
             y = it.y
             H[j, k] = center_of_mass(y)
-            b = interface(y, scene.interface_threshold)
+            b = interface(y, problem.interface_threshold)
             iface[j, k] = b
             gp[j, k] = gap(y, b)
             if prof is not None:
@@ -310,7 +304,7 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
         h_over_t[j] = it.h / it.t if it.t > 0 else math.nan
 
     tot = stats.sum(axis=0)
-    attrs = {"method": METHOD, "rtol": float(scene.rtol), "atol": float(scene.atol),
+    attrs = {"method": METHOD, "rtol": float(problem.rtol), "atol": float(problem.atol),
              "max_mass_drift": float(drift.max()),
              # next proposed step over the time reached (smallest over seeds): a
              # collapsing step size would show here
@@ -341,3 +335,16 @@ def solve_ode(scene, rho0, times, *, progress=None, seeds=None, t_start=None):
                              {"long_name": "rejected RODAS4 steps", "units": "1"}),
         },
     )
+
+
+class OdeSolver:
+    """The lattice equation Eq. (9) by RODAS4 (``solver = "ode"``): see :func:`solve_ode`."""
+
+    name = "ode"
+
+    def solve(self, problem: Problem, progress: Progress | None = None) -> SolverResult:
+        return solve_ode(problem, progress)
+
+
+#: The registered instance.
+SOLVER = OdeSolver()
