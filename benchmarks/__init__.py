@@ -12,7 +12,8 @@ import importlib
 import importlib.util
 import json
 import time
-from pathlib import Path
+
+from granlog.outputs import check_folder, write_text
 
 __all__ = ["BENCHMARKS", "run_benchmarks"]
 
@@ -44,8 +45,7 @@ def run_benchmarks(out_dir, *, quick=False, only=None):
         name -> result dict of the benchmark (or ``{"skipped": reason}`` for a module
         that is not part of this version).
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_folder(out_dir)  # before the work, by granlog's output policy
     results = {}
     for name, modname in BENCHMARKS.items():
         if only and name not in only:
@@ -61,5 +61,6 @@ def run_benchmarks(out_dir, *, quick=False, only=None):
         t0 = time.perf_counter()
         results[name] = mod.main(out / name, quick=quick)
         results[name]["wall_seconds"] = time.perf_counter() - t0
-    (out / "summary.json").write_text(json.dumps(results, indent=2, default=str))
+    write_text(out / "summary.json", json.dumps(results, indent=2, default=str),
+               what="benchmark summary")
     return results

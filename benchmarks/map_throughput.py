@@ -49,6 +49,8 @@ from pathlib import Path
 
 import numpy as np
 
+from granlog.outputs import save_figure, write_text
+
 from . import reference as R
 
 __all__ = ["main", "machine_info", "measure"]
@@ -707,7 +709,7 @@ def _plot(res, path):
                  f"{res['machine']['vector_registers']} vectors; load average "
                  f"{load[0]:.1f} at start" if load else "", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -905,7 +907,7 @@ def main(out_dir, quick=False):
     )
     res["seconds"] = time.perf_counter() - t_start
     command = "granlog bench " + ("--quick " if quick else "") + f"--only map -o {out.parent}"
-    (out / "map_throughput.json").write_text(json.dumps(res, indent=2))
-    (out / "map_throughput.md").write_text(_markdown(res, command))
+    write_text(out / "map_throughput.json", json.dumps(res, indent=2))
+    write_text(out / "map_throughput.md", _markdown(res, command))
     _plot(res, out / "map_throughput.png")
     return res

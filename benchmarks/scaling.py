@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from granlog.outputs import save_figure, write_text
+
 __all__ = ["main"]
 
 
@@ -140,7 +142,7 @@ def _plot(res, path):
     ax[2].set_title("sweep with profiles")
     ax[2].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -225,8 +227,8 @@ def main(out_dir, quick=False):
         "(set to 16 MiB) holds at most that much of them.",
         "",
     ]
-    (out / "scaling.md").write_text("\n".join(lines))
-    (out / "scaling.json").write_text(json.dumps(res, indent=2))
+    write_text(out / "scaling.md", "\n".join(lines))
+    write_text(out / "scaling.json", json.dumps(res, indent=2))
     _plot(res, out / "scaling.png")
     res["summary"] = (f"64-member sweep: speed-up {speedup:.2f} on 2 workers; scheduler "
                       f"overhead {over[0]['overhead_per_task_ms']:.1f} ms/task; driver peak "

@@ -25,6 +25,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from granlog.outputs import write_text
+
 __all__ = ["main", "import_seconds", "command_seconds"]
 
 #: Goals of issue "one layered house".
@@ -108,8 +110,8 @@ def main(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
         "",
         "Command: `granlog bench --only startup -o bench-out`",
     ]
-    (out / "startup.md").write_text("\n".join(lines) + "\n")
-    (out / "startup.json").write_text(json.dumps(res, indent=2))
+    write_text(out / "startup.md", "\n".join(lines) + "\n")
+    write_text(out / "startup.json", json.dumps(res, indent=2))
     res["summary"] = (f"import granlog / import xarray = {ratio:.2f} (goal <= "
                       f"{IMPORT_RATIO_GOAL}), granlog --help {best['granlog --help']:.2f} s")
     return res

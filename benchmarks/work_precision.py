@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from granlog.outputs import save_figure, write_text
+
 __all__ = ["main", "CONFIG", "QUICK_CONFIG", "ship", "replot"]
 
 #: The benchmark's scene (full run).
@@ -263,7 +265,7 @@ def _reference(cfg, out_dir):
         "seconds": [s1, s2],
         "agreement": float(np.max(np.abs(d1 - d2))),
     }
-    cache.write_text(json.dumps(data))
+    write_text(cache, json.dumps(data))
     return data
 
 
@@ -434,7 +436,7 @@ def _write_md(path, result):
         lines.append(f"- error {s['error']:.2g}: solve_ivp BDF {s['bdf_seconds']:.3g} s, "
                      f"ode {s['ode_seconds_at_equal_error']:.3g} s -> {s['ratio']:.0f}x")
     lines += ["", f"Machine: {result['machine']}", ""]
-    Path(path).write_text("\n".join(lines))
+    write_text(path, "\n".join(lines))
 
 
 def _plot(path, result):
@@ -483,7 +485,7 @@ def _plot(path, result):
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -526,7 +528,7 @@ def main(out_dir, quick=False):
     result["summary"] = result["goal"]["text"] + (
         f"; {min(ratios):.0f}x-{max(ratios):.0f}x faster than solve_ivp BDF at equal error"
         if ratios else "")
-    (out / "work_precision.json").write_text(
+    write_text(out / "work_precision.json",
         json.dumps(_finite(result), indent=2, allow_nan=False))
     _write_md(out / "work_precision.md", result)
     _plot(out / "work_precision.png", result)
@@ -579,7 +581,7 @@ def ship(json_path, package_dir=None):
         package_dir = Path(granlog.__file__).parent / "data"
     dst = Path(package_dir) / "work_precision.json"
     dst.parent.mkdir(parents=True, exist_ok=True)
-    dst.write_text(src.read_text())
+    write_text(dst, src.read_text())
     return dst
 
 

@@ -22,6 +22,8 @@ from functools import lru_cache
 import numpy as np
 import numpy.typing as npt
 
+from .errors import SceneError
+
 __all__ = [
     "MOBILITIES",
     "mobility",
@@ -56,7 +58,7 @@ def mobility(alpha: npt.ArrayLike, gamma: float,
         with np.errstate(under="ignore"):
             e = np.exp(-np.abs(x))
         return np.where(x > 0, e / (1.0 + e), 1.0 / (1.0 + e))
-    raise ValueError(f"mobility = {law!r} is not one of {', '.join(map(repr, MOBILITIES))}")
+    raise SceneError(f"mobility = {law!r} is not one of {', '.join(map(repr, MOBILITIES))}")
 
 
 def flux(rho: npt.ArrayLike, gamma: float, law: str = "exponential") -> npt.NDArray[np.float64]:
@@ -126,7 +128,7 @@ def stability_bound(gamma: float, law: str = "exponential") -> float:
     Fermi law to ~1e-3 (``docs/stability.md``).
     """
     if not gamma > 0:
-        raise ValueError(f"gamma = {gamma!r} is out of range: allowed > 0")
+        raise SceneError(f"gamma = {gamma!r} is out of range: allowed > 0")
     gamma = float(gamma)
     low_side = 1.0 / _sup_m(gamma, law)
     if low_side > 1.0:

@@ -31,11 +31,11 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 import xarray as xr
 
-from .errors import MissingExtraError
+from .errors import MissingExtraError, SceneError
 from .fit.knight import fit_knight
 from .fit.profile import fit_profile
 from .initial import uniform_profile
-from .outputs import save_figure
+from .outputs import check_folder, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -191,7 +191,7 @@ def plot_profiles(ds: xr.Dataset, *, seed: int | None = None,
     matplotlib.figure.Figure
     """
     if "rho" not in ds:
-        raise ValueError("the run holds no profiles (run with profiles = true)")
+        raise SceneError("the run holds no profiles (run with profiles = true)")
     sel = _seed_index(ds, seed)
     one = ds.isel(sel)
     t0 = float(one["t_origin"]) if "t_origin" in one else 0.0
@@ -407,7 +407,7 @@ def plot_run(ds: xr.Dataset, out_dir: PathLike, *, knight: xr.Dataset | None = N
         profiles).
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_folder(out)
     paths = []
     p = out / f"{prefix}density.png"
     plot_density(ds, knight, seed=seed, path=p)

@@ -17,6 +17,7 @@ import numpy as np
 # the options are defined once, by the command (building its parser imports nothing of
 # this package): ``granlog validate`` and ``python -m granlog_validation`` cannot drift apart
 from granlog.commands.validate import add_arguments
+from granlog.outputs import check_folder
 
 from .config import FULL, QUICK
 from .results import Check, Section, Table
@@ -102,6 +103,7 @@ def main(args=None):
         parser = argparse.ArgumentParser(prog="python -m granlog_validation", description=HELP)
         add_arguments(parser)
         args = parser.parse_args(args)
+    check_folder(args.output)  # before an hour of computing, not after
     cfg = QUICK if args.quick else FULL
     _, ok = run_suite(cfg, args.output, plots=not getattr(args, "no_plots", False))
     return 0 if ok else 1

@@ -60,12 +60,19 @@ def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
     from pathlib import Path
 
     from .. import compare_laws, open_archive, to_netcdf
+    from ..errors import SceneError
     from ..fit.compare_report import compare_table, parameter_table
+    from ..outputs import check_folder, write_text
     from ..plotting import plot_compare, plot_compare_profiles
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if not Path(run_path).exists():
+        raise SceneError(f"run archive {run_path}: no such file")
+    out = check_folder(out_dir, inputs=[run_path])
     ds = open_archive(run_path, kind="run")
+    n_seeds = int(ds.sizes.get("seed", 1))
+    if plot and not 0 <= seed < n_seeds:
+        raise SceneError(f"--seed {seed}: the position of the seed to draw must be in "
+                         f"[0, {n_seeds - 1}] (the run has {n_seeds} seeds)")
     source = str(Path(run_path).resolve())
     md = [f"# Which law? `{run_path}`\n",
           f"Command: `{command or f'granlog compare {run_path} -o {out_dir}'}`\n"]
@@ -103,7 +110,7 @@ def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
             written.append(fig)
             md.append(f"![profile laws]({fig.name})\n")
     table = out / "compare.md"
-    table.write_text("\n".join(md))
+    write_text(table, "\n".join(md), what="report")
     written.append(table)
     return res, prof, written
 
@@ -112,15 +119,11 @@ def main(args):
     import shlex
     import sys
 
-    from ..errors import ArchiveError, SceneError
 
-    try:
-        res, prof, written = run_compare(
-            args.run, args.output, laws=args.laws, windows=args.windows, times=args.times,
-            asymptotic_gamma=_gamma_option(args.asymptotic_gamma), plot=not args.no_plot,
-            seed=args.seed, command="granlog " + shlex.join(sys.argv[1:]))
-    except (FileNotFoundError, ArchiveError, ValueError) as exc:
-        raise SceneError(str(exc)) from None
+    res, prof, written = run_compare(
+        args.run, args.output, laws=args.laws, windows=args.windows, times=args.times,
+        asymptotic_gamma=_gamma_option(args.asymptotic_gamma), plot=not args.no_plot,
+        seed=args.seed, command="granlog " + shlex.join(sys.argv[1:]))
     if res is not None:
         print(res.attrs["verdict_aic"])
     if prof is not None:

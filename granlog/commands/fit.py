@@ -70,33 +70,40 @@ def main(args):
     import sys
     from pathlib import Path
 
-    from .. import to_netcdf
-    from ..errors import ArchiveError, SceneError
+    from ..archive import open_archive, to_netcdf
     from ..fit.report import fit_table, text_report
+    from ..outputs import check_output, write_text
 
-    try:
-        knight, ksum, prof, psum = fit_archive(
-            args.run, t_min=args.t_min, t_max=args.t_max, times=args.times,
-            profile=not args.no_profile)
-    except (FileNotFoundError, ArchiveError, ValueError) as exc:
-        raise SceneError(str(exc)) from None
-    to_netcdf(knight, args.output)
+    # every output is checked before any work: writable, a regular file, not an input
+    run_path = Path(args.run)
+    check_output(args.output, inputs=[run_path], what="fit archive")
+    ds = open_archive(run_path, kind="run")
+    fits_profiles = not args.no_profile and "rho" in ds
+    ppath = None
+    if fits_profiles:
+        ppath = Path(args.profile_output) if args.profile_output else profile_path(args.output)
+        check_output(ppath, inputs=[run_path, args.output], what="profile-fit archive")
+    if args.report:
+        check_output(args.report, inputs=[run_path, args.output, ppath], what="report")
+    knight, ksum, prof, psum = fit_archive(
+        args.run, t_min=args.t_min, t_max=args.t_max, times=args.times,
+        profile=fits_profiles)
+    to_netcdf(knight, args.output, inputs=[run_path])
     n_ok, n = int(knight["success"].sum()), knight["success"].size
     print(f"wrote {args.output}: Knight fits (Eq. (1)), {n_ok} of {n} succeeded, "
           f"window t = {knight.attrs['t_min']:g} .. {knight.attrs['t_max']:g}")
     print(fit_table(knight))
     text = text_report(knight, ksum)
     failed = n_ok < n
-    if prof is not None:
-        ppath = Path(args.profile_output) if args.profile_output else profile_path(args.output)
-        to_netcdf(prof, ppath)
+    if prof is not None and ppath is not None:
+        to_netcdf(prof, ppath, inputs=[run_path])
         p_ok, pn = int(prof["success"].sum()), prof["success"].size
         failed |= p_ok < pn
         print(f"wrote {ppath}: profile fits (Eq. (13)), {p_ok} of {pn} succeeded, sites "
               f"{prof.attrs['site_rule']}")
         text += "\n\n" + text_report(prof, psum)
     if args.report:
-        Path(args.report).write_text(text)
+        write_text(args.report, text, what="report")
         print(f"wrote {args.report}")
     if failed:
         print("some fits failed: see 'success' and 'message' in the archive", file=sys.stderr)

@@ -21,34 +21,58 @@ def add_arguments(p):
                         "(default: the last two output times)")
 
 
+def _check_fits_of_run(path, fits, ds):
+    """The fits must come from this run: same scene, and seeds the run has."""
+    from ..errors import SceneError
+
+    src = fits.attrs.get("source_scene_toml")
+    if src is not None and src != ds.attrs.get("scene_toml"):
+        raise SceneError(f"{path}: these fits come from another run (its scene differs from "
+                         "the run's); give the fits of this run (granlog fit RUN.nc)")
+    if "seed" in fits.dims:
+        extra = sorted(set(fits["seed"].values.tolist()) - set(ds["seed"].values.tolist()))
+        if extra:
+            raise SceneError(f"{path}: fits of seed(s) {extra} that the run does not have; "
+                             "give the fits of this run")
+
+
 def main(args):
+    from pathlib import Path
+
     from .. import fit_profile, open_archive
-    from ..errors import ArchiveError, SceneError
+    from ..errors import SceneError
+    from ..outputs import check_folder
     from ..plotting import plot_run
 
-    try:
-        ds = open_archive(args.run, kind="run")
-        knight = profile = None
-        for path in args.fits:
-            f = open_archive(path)
-            kind = f.attrs.get("granlog_kind")
-            if kind == "fit_knight":
-                knight = f
-            elif kind == "fit_profile":
-                profile = f
-            else:
-                raise SceneError(f"{path}: a {kind!r} archive, expected fit_knight or "
-                                 "fit_profile")
-        if profile is None and args.times is not None and "rho" in ds:
-            profile = fit_profile(ds, times=args.times)
-        if args.seed is not None and args.seed not in ds["seed"].values:
-            raise SceneError(f"--seed {args.seed}: the run has seeds "
-                             f"{', '.join(str(s) for s in ds['seed'].values)}")
-        paths = plot_run(ds, args.output, knight=knight, profile=profile, seed=args.seed)
-    except (FileNotFoundError, ArchiveError, ValueError) as exc:
-        if isinstance(exc, SceneError):
-            raise
-        raise SceneError(str(exc)) from None
+    inputs = [Path(args.run), *map(Path, args.fits)]
+    for i, path in enumerate(inputs):
+        if not path.exists():
+            raise SceneError(f"{'run' if i == 0 else 'fit'} archive {path}: no such file")
+    out = check_folder(args.output, inputs=inputs)
+    ds = open_archive(args.run, kind="run")
+    dims = str(ds.attrs.get("sweep_dims", "")).strip()
+    if dims:
+        raise SceneError(f"{args.run}: a sweep archive (dims {dims}); granlog plot draws one "
+                         "run: select a member in Python (ds.sel(...)) and plot it, or "
+                         "compare members with granlog fit")
+    if args.seed is not None and args.seed not in ds["seed"].values:
+        raise SceneError(f"--seed {args.seed}: the run has seeds "
+                         f"{', '.join(str(s) for s in ds['seed'].values)}")
+    knight = profile = None
+    for path in args.fits:
+        f = open_archive(path)
+        kind = f.attrs.get("granlog_kind")
+        if kind == "fit_knight":
+            knight = f
+        elif kind == "fit_profile":
+            profile = f
+        else:
+            raise SceneError(f"{path}: a {kind!r} archive, expected fit_knight or "
+                             "fit_profile")
+        _check_fits_of_run(path, f, ds)
+    if profile is None and args.times is not None and "rho" in ds:
+        profile = fit_profile(ds, times=args.times)
+    paths = plot_run(ds, out, knight=knight, profile=profile, seed=args.seed)
     for p in paths:
         print(f"wrote {p}")
     return 0

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import SceneError
 from .attrs import fit_attrs
 from .core import fit_along
 from .registry import get_law
@@ -58,10 +59,10 @@ def fit_relaxation(ds, law="knight", t_min=None, t_max=None, *, errors="coerce",
     law = get_law(law, kind="relaxation")
     variable = variable or law.variable
     if variable not in ds:
-        raise ValueError(f"the dataset has no variable {variable!r} to fit")
+        raise SceneError(f"the dataset has no variable {variable!r} to fit")
     y = ds[variable]
     if "time" not in y.dims:
-        raise ValueError(f"variable {variable!r} has no 'time' dimension (dims {y.dims})")
+        raise SceneError(f"variable {variable!r} has no 'time' dimension (dims {y.dims})")
     keep = time_window(ds["time"].values, t_min, t_max)
     mask = ds["time"].copy(data=keep)
     model = law.make_model()

@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._checks import check_int
+from ..errors import SceneError
 from .attrs import fit_attrs
 from .core import fit_along
 from .registry import get_law
@@ -49,7 +50,7 @@ def select_times(ds, times):
     have = ds["time"].values
     missing = [float(t) for t in want if not np.any(have == t)]
     if missing:
-        raise ValueError(
+        raise SceneError(
             f"times {', '.join(f'{t:g}' for t in missing)} are not output times of the run; "
             "available: "
             f"{', '.join(f'{t:g}' for t in have)}"
@@ -107,18 +108,18 @@ def fit_profile(ds, times=None, *, law="profile", z_min=Z_MIN, top_exclude=TOP_E
     """
     law = get_law(law, kind="profile")
     if law.variable not in ds:
-        raise ValueError(
+        raise SceneError(
             f"the dataset has no {law.variable!r} profiles to fit: run the scene with "
             "profiles = true"
         )
     if law.sites == "particle" and "interface" not in ds:
-        raise ValueError("the dataset has no 'interface' variable to bound the particle phase")
+        raise SceneError("the dataset has no 'interface' variable to bound the particle phase")
     z_min = check_int("z_min", z_min)
     top_exclude = check_int("top_exclude", top_exclude)
     if z_min < 1:
-        raise ValueError(f"z_min = {z_min}: sites start at z = 1 (ln z must be >= 0)")
+        raise SceneError(f"z_min = {z_min}: sites start at z = 1 (ln z must be >= 0)")
     if top_exclude < 0:
-        raise ValueError(f"top_exclude = {top_exclude}: must be >= 0")
+        raise SceneError(f"top_exclude = {top_exclude}: must be >= 0")
     sub = select_times(ds, times)
     mask = profile_sites(sub, sites=law.sites, z_min=z_min, top_exclude=top_exclude)
     model = law.make_model()

@@ -13,6 +13,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from ..errors import SceneError
+
 __all__ = ["Law", "LAWS", "register_law", "get_law", "KINDS"]
 
 KINDS = ("relaxation", "profile")
@@ -92,10 +94,10 @@ def get_law(name, kind=None):
         try:
             law = LAWS[name]
         except KeyError:
-            raise ValueError(f"unknown law {name!r}; registered laws: "
+            raise SceneError(f"unknown law {name!r}; registered laws: "
                              f"{', '.join(sorted(LAWS))}") from None
     if kind is not None and law.kind != kind:
-        raise ValueError(f"law {law.name!r} is a {law.kind} law, expected a {kind} law")
+        raise SceneError(f"law {law.name!r} is a {law.kind} law, expected a {kind} law")
     return law
 
 

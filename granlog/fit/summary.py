@@ -21,6 +21,7 @@ import warnings
 import numpy as np
 import xarray as xr
 
+from ..errors import SceneError
 from .registry import get_law
 
 __all__ = ["ensemble_summary", "mean_curve_fit"]
@@ -100,7 +101,7 @@ def ensemble_summary(fits, run=None, *, dim="seed"):
         ``granlog_kind = "fit_summary"`` and ``summary_dim``.
     """
     if dim not in fits.dims:
-        raise ValueError(f"the fits have no {dim!r} dimension (dims {tuple(fits.dims)})")
+        raise SceneError(f"the fits have no {dim!r} dimension (dims {tuple(fits.dims)})")
     out = xr.Dataset(_stats(fits, dim))
     out["n_fits"] = xr.DataArray(np.int64(fits.sizes[dim]),
                                  attrs={"long_name": f"number of fits over {dim}"})

@@ -70,7 +70,7 @@ def asymptotic_constants(a0: float, B: float, D: float, gamma: float, law: str =
         raise SceneError(f"a0 = {a0!r} is out of range for Eq. (30): allowed (0, 1)")
     eps0 = 1.0 - a0
     if law not in ("exponential", "fermi"):
-        raise ValueError(f"mobility = {law!r} is not 'exponential' or 'fermi'")
+        raise SceneError(f"mobility = {law!r} is not 'exponential' or 'fermi'")
     # c = k D e^{1/gamma} / B (Fermi: e^{2/gamma}), computed from its logarithm
     log_c = math.log(k * D / B) + (2.0 if law == "fermi" else 1.0) / gamma
     if log_c > 709.0:

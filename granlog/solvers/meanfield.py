@@ -87,7 +87,7 @@ def phi(u: npt.ArrayLike, gamma: float, law: str = "exponential") -> npt.NDArray
         return p_exp
     if law == "fermi":
         return -1.0 / u + math.exp(-1.0 / gamma) * p_exp
-    raise ValueError(f"mobility = {law!r} is not 'exponential' or 'fermi'")
+    raise SceneError(f"mobility = {law!r} is not 'exponential' or 'fermi'")
 
 
 def meanfield_time(a: npt.ArrayLike, a0: float, B: float, D: float, gamma: float,

@@ -21,8 +21,9 @@ import dask
 import xarray as xr
 
 from ..archive import open_archive, to_netcdf
-from ..errors import ExecutionError, SceneError
+from ..errors import ExecutionError, GranlogError, OutputError, SceneError
 from ..grid import format_values
+from ..outputs import check_output
 from ..progress import status as progress_status
 from ..scene import Scene
 from .combine import WRITE_CACHE, combine, netcdf_chunk_cache
@@ -56,6 +57,7 @@ class SweepReport:
     seconds: float = 0.0
     output: str | None = None
     complete_before: bool = False
+    damaged: list[str] = field(default_factory=list)  # parts set aside (recomputed)
 
     @property
     def ok(self) -> bool:
@@ -77,6 +79,9 @@ class SweepReport:
         if self.unstored:
             lines.append(f"  {len(self.unstored)} task(s) errored and were not stored; "
                          "run again with --resume to retry them")
+        if self.damaged:
+            lines.append(f"  {len(self.damaged)} damaged part(s) of the task store were set "
+                         f"aside and computed again: {', '.join(self.damaged)}")
         return "\n".join(lines)
 
 
@@ -198,22 +203,44 @@ def sweep_to_archive(scene: Scene, output: str | os.PathLike[str], *, client: An
         The store belongs to another scene, is in use, or exists without ``resume``.
     """
     output = Path(output)
-    if not output.parent.exists():
-        raise SceneError(f"output {output}: folder {output.parent} does not exist")
+    check_output(output, inputs=[scene.start_from], what="archive")
     store = TaskStore(store_path(output))
+    if store.path.exists() and not store.path.is_dir():
+        raise OutputError(f"task store {store.path}: exists and is not a folder; remove it "
+                          "or write to another output")
     t0 = time.perf_counter()
     if resume and not store.exists() and output.exists():
         try:
             prev = open_archive(output, kind="run")
-            same = Scene.from_toml(prev.attrs["scene_toml"]) == scene
-        except Exception:  # not a readable archive of this scene: run it again
-            same = False
-        if same:
-            plan = plan_sweep(scene, seeds_per_task=seeds_per_task)
-            rep = SweepReport(len(plan.members), len(plan.tasks), len(plan.tasks), 0,
-                              _report_failures(plan, prev) if plan.dims else [],
-                              output=str(output), complete_before=True)
-            return rep
+            same = Scene.from_toml(str(prev.attrs["scene_toml"])) == scene
+        except (GranlogError, OSError, KeyError):
+            prev, same = None, False
+        if not same or prev is None:
+            raise OutputError(
+                f"--resume: {output} already holds a complete archive of a different scene "
+                "(or no readable granlog archive), and there is no task store to resume; "
+                "write to another output, or run without --resume to replace it"
+            )
+        plan = plan_sweep(scene, seeds_per_task=seeds_per_task)
+        return SweepReport(len(plan.members), len(plan.tasks), len(plan.tasks), 0,
+                           _report_failures(plan, prev) if plan.dims else [],
+                           output=str(output), complete_before=True)
+    created = not store.path.exists()
+    try:
+        return _sweep_with_store(scene, output, store, t0, client=client, scheduler=scheduler,
+                                 resume=resume, progress=progress, n_workers=n_workers,
+                                 seeds_per_task=seeds_per_task, keep_parts=keep_parts)
+    except ExecutionError:
+        # nothing was computed (e.g. the scheduler was unreachable): leave nothing behind
+        if created and store.path.is_dir() and not store.holds_tasks():
+            store.remove()
+        raise
+
+
+def _sweep_with_store(scene: Scene, output: Path, store: TaskStore, t0: float, *,
+                      client: Any, scheduler: str | None, resume: bool,
+                      progress: bool | None, n_workers: int | None,
+                      seeds_per_task: int | None, keep_parts: bool) -> SweepReport:
     with store.locked():
         if store.exists() and not store.holds_tasks():
             store.remove_manifest()  # created by a run that stopped before any task ended
@@ -242,14 +269,17 @@ def sweep_to_archive(scene: Scene, output: str | os.PathLike[str], *, client: An
                                   "tasks": [t.name for t in plan.tasks]})
         store.clean_temporaries()
         records: dict[str, TaskRecord] = {}
+        damaged: list[str] = []
         for t in plan.tasks:
-
             if store.part(t.name).exists():
                 rec = _read_stored_record(plan, t, store)
-                if rec is None:  # unreadable: compute it again
-                    store.part(t.name).unlink(missing_ok=True)
+                if rec is None:  # unreadable: set it aside, name it, compute it again
+                    damaged.append(str(store.set_aside(t.name)))
                 else:
                     records[t.name] = rec
+        if damaged:
+            progress_status(f"task store {store.path}: {len(damaged)} damaged part(s) moved "
+                            f"aside ({', '.join(damaged)}); computing them again", progress)
         n_stored_before = len(records)
         todo = [t for t in plan.tasks if t.name not in records]
         if todo:
@@ -269,8 +299,8 @@ def sweep_to_archive(scene: Scene, output: str | os.PathLike[str], *, client: An
         ds.close()
         rep = SweepReport(len(plan.members), len(plan.tasks), n_stored_before,
                           len(records) - n_stored_before, _report_failures(plan, ds),
-                          unstored, time.perf_counter() - t0, str(output))
-        remove = not keep_parts and not unstored
+                          unstored, time.perf_counter() - t0, str(output), damaged=damaged)
+        remove = not keep_parts and not unstored and not damaged
     if remove:
         store.remove()
     return rep

@@ -17,6 +17,9 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
+import signal
+import threading
 import time
 import traceback
 import uuid
@@ -42,7 +45,7 @@ from .plan import Task
 from .store import DETAILS_ATTR, ERROR_ATTR, REASON_ATTR, SECONDS_ATTR, STATUS_ATTR
 
 __all__ = ["Task", "TaskRecord", "run_task", "execute", "dask_client", "LOCAL_SCHEDULERS",
-           "MODEL_FAILURES", "default_workers"]
+           "MODEL_FAILURES", "default_workers", "check_scheduler", "CONNECT_TIMEOUT"]
 
 log = logging.getLogger("granlog.sweep")
 
@@ -179,6 +182,80 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+#: Seconds to wait for an existing scheduler before giving up (GRANLOG_CONNECT_TIMEOUT
+#: overrides it).
+CONNECT_TIMEOUT = 10.0
+_ADDRESS = re.compile(r"^(tcp|tls|ucx|inproc|ws|wss)://\S+$|^[\w.\-]+:\d+$")
+
+
+def _connect_timeout() -> float:
+    try:
+        return float(os.environ.get("GRANLOG_CONNECT_TIMEOUT", CONNECT_TIMEOUT))
+    except ValueError:
+        return CONNECT_TIMEOUT
+
+
+def check_scheduler(scheduler: str | None) -> None:
+    """Refuse, before any work, a scheduler value that cannot work.
+
+    Allowed: None (in-process threads), the local Dask schedulers ("threads",
+    "synchronous", "sync", "processes"), "local" (a new LocalCluster), an address
+    ("tcp://host:port", "host:port") or the path of an existing scheduler file (.json).
+
+    Raises
+    ------
+    ExecutionError
+        Naming the value and the forms allowed.
+    """
+    if scheduler is None or scheduler in LOCAL_SCHEDULERS or scheduler == "local":
+        return
+    if not isinstance(scheduler, str) or not scheduler.strip():
+        raise ExecutionError(f"scheduler = {scheduler!r} is not a scheduler: use 'local', "
+                             "'threads', tcp://host:port or a scheduler file (.json)")
+    if scheduler.endswith(".json"):
+        path = Path(scheduler)
+        if not path.is_file():
+            raise ExecutionError(
+                f"scheduler file {scheduler}: no such file (start the scheduler with "
+                f"`dask scheduler --scheduler-file {scheduler}`, or give its address "
+                "tcp://host:port)")
+        return
+    if not _ADDRESS.match(scheduler):
+        raise ExecutionError(
+            f"scheduler = {scheduler!r} is not a scheduler: use 'local' (a LocalCluster), "
+            "'threads' (in-process), an address tcp://host:port, or a scheduler file (.json)")
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Start child processes with Ctrl-C ignored (only the driver handles it).
+
+    A LocalCluster's nanny and worker processes share the terminal's process group, so
+    Ctrl-C would reach each of them and every one would print its traceback; started
+    with SIGINT ignored they inherit that, and the driver stops them cleanly instead.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextmanager
+def _quiet_distributed() -> Iterator[None]:
+    """Silence distributed's logging (workers stopping while busy warn on close)."""
+    dlog = logging.getLogger("distributed")
+    level = dlog.level
+    dlog.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        dlog.setLevel(level)
+
+
 @contextmanager
 def dask_client(client: Any = None, scheduler: str | None = None,
                 n_workers: int | None = None) -> Iterator[Any]:
@@ -187,37 +264,44 @@ def dask_client(client: Any = None, scheduler: str | None = None,
     - ``client`` given: used as is (not closed).
     - ``scheduler`` one of :data:`LOCAL_SCHEDULERS`: that local scheduler (no cluster).
     - ``scheduler`` an address ("tcp://host:8786", or a scheduler file path ending in
-      ``.json``): connect to that existing cluster (the cluster is not closed).
-    - otherwise (``None`` or ``"local"``): the client already active in this process if
-      there is one, else a new ``LocalCluster`` of ``n_workers`` processes (default: one
-      per core) with one thread each, closed at the end; "threads" when
-      dask.distributed is not installed.
+      ``.json``): connect to that existing cluster (the cluster is not closed); give up
+      after :data:`CONNECT_TIMEOUT` seconds with an :class:`ExecutionError`.
+    - ``scheduler = "local"``, or ``n_workers`` given: a new ``LocalCluster`` of
+      ``n_workers`` processes (default: one per core) with one thread each, closed at the
+      end (the client already active in this process, if any, is used instead).
+    - otherwise (``None``): Dask's threaded scheduler in this process. The kernels release
+      the GIL, so a small sweep pays for no cluster and needs no ``__main__`` guard.
     """
     if client is not None:
         yield client
         return
-    if scheduler in LOCAL_SCHEDULERS:
-        yield "synchronous" if scheduler == "sync" else scheduler
+    check_scheduler(scheduler)
+    if scheduler in LOCAL_SCHEDULERS or (scheduler is None and n_workers is None):
+        yield "synchronous" if scheduler == "sync" else (scheduler or "threads")
         return
     if not _distributed_available():
-        if scheduler not in (None, "local"):
-            raise ExecutionError(f"scheduler = {scheduler!r}: dask.distributed is not "
-                                 "installed (pip install 'granlog[distributed]')")
-        yield "threads"
-        return
+        raise ExecutionError(f"scheduler = {scheduler!r}: dask.distributed is not "
+                             "installed (pip install 'granlog[distributed]')")
     from distributed import Client, LocalCluster
 
     if scheduler not in (None, "local"):
-        kw = ({"scheduler_file": scheduler} if str(scheduler).endswith(".json")
+        assert scheduler is not None
+        kw = ({"scheduler_file": scheduler} if scheduler.endswith(".json")
               else {"address": scheduler})
+        timeout = _connect_timeout()
         try:
-            c = Client(**kw, timeout="30s")
-        except OSError as exc:
-            raise ExecutionError(f"scheduler {scheduler!r}: cannot connect ({exc})") from None
+            with _quiet_distributed():
+                c = Client(**kw, timeout=f"{timeout}s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ExecutionError(
+                f"scheduler {scheduler!r}: cannot connect within {timeout:g} s "
+                f"({type(exc).__name__}: {' '.join(str(exc).split())}); is it running?"
+            ) from None
         try:
             yield c
         finally:
-            c.close()
+            with _quiet_distributed():
+                c.close()
         return
     try:
         from distributed import default_client
@@ -227,22 +311,18 @@ def dask_client(client: Any = None, scheduler: str | None = None,
     except ValueError:
         pass
     n = n_workers or default_workers()
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.WARNING)
-    c = Client(cluster, set_as_default=False)
+    with _sigint_ignored():
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.CRITICAL)
+        c = Client(cluster, set_as_default=False)
     try:
         yield c
     finally:
-        # workers busy at the end (or slow to exit) make the nanny warn while it stops
+        # workers busy at the end (or interrupted) make the nanny warn while it stops
         # them; the sweep's results are safe by then
-        dlog = logging.getLogger("distributed")
-        level = dlog.level
-        dlog.setLevel(logging.CRITICAL)
-        try:
+        with _quiet_distributed():
             c.close()
             cluster.close()
-        finally:
-            dlog.setLevel(level)
 
 
 # ---------------------------------------------------------------------- execution

@@ -43,6 +43,8 @@ SECONDS_ATTR = "granlog_task_seconds"
 ERROR_ATTR = "granlog_task_error"
 DETAILS_ATTR = "granlog_task_details"
 MANIFEST = "manifest.json"
+#: Sub-folder where damaged parts are set aside (kept for inspection, never read).
+DAMAGED = "damaged"
 LOCK = "lock"
 
 
@@ -78,6 +80,18 @@ class TaskStore:
     def holds_tasks(self) -> bool:
         """True when at least one task file is stored."""
         return any(p.name[0] != "." for p in self.path.glob("*.nc"))
+
+    def set_aside(self, name: str) -> Path:
+        """Move the part of task ``name`` (damaged) to ``damaged/`` in the store; its path."""
+        folder = self.path / DAMAGED
+        folder.mkdir(exist_ok=True)
+        dst = folder / f"{name}.nc"
+        k = 1
+        while dst.exists():
+            dst = folder / f"{name}.{k}.nc"
+            k += 1
+        os.replace(self.part(name), dst)
+        return dst
 
     def remove_manifest(self) -> None:
         (self.path / MANIFEST).unlink(missing_ok=True)
