@@ -29,6 +29,8 @@ __all__ = [
     "MASS_MIN",
     "SEEDS_LIMIT",
     "N_TIMES_LIMIT",
+    "RTOL_MIN",
+    "ATOL_MIN",
     "range_text",
 ]
 
@@ -50,6 +52,11 @@ VALUES_LIMIT = 2**30
 #: Smallest mass B = sum rho of a start (and smallest ``high`` of a uniform start): below
 #: it B^2 / (2 H) underflows float64 (B^2 < 1e-308) and densities go subnormal.
 MASS_MIN = 1e-100
+#: Smallest tolerances of the adaptive solvers: a relative tolerance below ~50 ulp
+#: (1e-14) cannot be met in float64 (the step size collapses), and an absolute
+#: tolerance below 1e-30 asks for densities no observable resolves.
+RTOL_MIN = 1e-14
+ATOL_MIN = 1e-30
 #: Largest seed count.
 SEEDS_LIMIT = 10_000_000
 #: Largest number of log-spaced output times.
@@ -180,10 +187,11 @@ SCENE_FIELDS: tuple[FieldSpec, ...] = (
               "time)", lo=1.0, hi=T_LIMIT),
     FieldSpec("solver", "choice", "map", "which level of the model to solve",
               choices=SOLVERS),
-    FieldSpec("rtol", "float", 1e-8, "relative tolerance of the adaptive solvers", lo=0.0,
-              hi=0.1, lo_open=True, hi_open=True),
-    FieldSpec("atol", "float", 1e-12, "absolute tolerance of the adaptive solvers", lo=0.0,
-              hi=0.1, lo_open=True, hi_open=True),
+    FieldSpec("rtol", "float", 1e-8, "relative tolerance of the adaptive solvers",
+              lo=RTOL_MIN, hi=0.1, hi_open=True,
+              note="below 1e-14 float64 round-off, not the tolerance, sets the error"),
+    FieldSpec("atol", "float", 1e-12, "absolute tolerance of the adaptive solvers",
+              lo=ATOL_MIN, hi=0.1, hi_open=True),
     FieldSpec("profiles", "bool", False, "store rho(seed, time, z) at every output time",
               note="not with meanfield or asymptotic"),
     FieldSpec("check", "bool", True, "enforce the stability bound of the map (false: a run "

@@ -73,7 +73,7 @@ BAD = [
     (dict(seeds=[-3]), r"seeds\[\] = -3 is out of range"),
     (dict(origin="end"), r"origin = 'end' is not one of 'start', 'gap'"),
     (dict(gap_threshold=1.2), r"gap_threshold = 1.2 is out of range: allowed \(0.0, 1.0\]"),
-    (dict(rtol=0.5), r"rtol = 0.5 is out of range: allowed \(0.0, 0.1\)"),
+    (dict(rtol=0.5), r"rtol = 0.5 is out of range: allowed \[1e-14, 0.1\)"),
     (dict(atol=0.0), r"atol = 0.0 is out of range"),
     (dict(profiles="yes"), r"profiles = 'yes' is not a boolean"),
     (dict(gamma=3.0, D=1.0), r"D = 1.0 is above the stability bound .* gamma = 3.0 .* 0.906094"),

@@ -59,6 +59,7 @@ __all__ = [
     "gt_factor",
     "gt_solve",
     "N_WORK",
+    "N_CTRL",
     "rodas_step",
     "advance",
     "interface_gap",
@@ -440,6 +441,17 @@ def _project(y):
     return moved
 
 
+#: Length of the ``ctrl`` array of :func:`advance`.
+N_CTRL = 5
+
+
+@_jit
+def _keep(ctrl, reject, need_jac):
+    """Store the loop state of :func:`advance` in ``ctrl`` for the next call."""
+    ctrl[3] = 1.0 if reject else 0.0
+    ctrl[4] = 0.0 if need_jac else 1.0
+
+
 @_jit
 def advance(y, t, t_end, h, hmax, D, gamma, law, rtol, atol, max_steps, jac, work, ipiv,
             ynew, stats, ctrl, watch_gap, gap_threshold, threshold):
@@ -455,8 +467,11 @@ def advance(y, t, t_end, h, hmax, D, gamma, law, rtol, atol, max_steps, jac, wor
     max_steps : limit on attempted steps within this call.
     jac, work, ipiv, ynew : scratch arrays, shapes (4, L), (N_WORK, L + 1), (L,), (L,).
     stats : int64 counters (``STAT_NAMES``), accumulated.
-    ctrl : float64 (3,) controller memory kept across calls: ``[h_acc, err_acc, n_acc]``
-        (last accepted step and its error for Gustafsson's predictive controller).
+    ctrl : float64 (N_CTRL,) state kept across calls: ``[h_acc, err_acc, n_acc,
+        rejected, jac_valid]`` (last accepted step and its error for Gustafsson's
+        predictive controller; whether the last attempt was rejected, and whether the
+        Jacobian in ``jac`` is that of the current ``y``), so that integrating in
+        several calls (budgets of ``max_steps``) takes exactly the steps of one call.
     watch_gap : if true, stop before a step across which the interface gap rises through
         ``gap_threshold`` from below (status 3); the interface is the top-most site with
         y > ``threshold``.
@@ -471,8 +486,11 @@ def advance(y, t, t_end, h, hmax, D, gamma, law, rtol, atol, max_steps, jac, wor
     L = y.shape[0]
     inv_gamma = 1.0 / gamma
     eps = 2.220446049250313e-16
-    reject = False
-    need_jac = True
+    reject = ctrl[3] != 0.0
+    need_jac = ctrl[4] == 0.0
+    n = _active(y)  # the active part (recomputed with the Jacobian after every step)
+    ya = y[:n]
+    yna = ynew[:n]
     prev_gap = 0.0
     if watch_gap:
         prev_gap = interface_gap(y, threshold)[1]
@@ -480,10 +498,12 @@ def advance(y, t, t_end, h, hmax, D, gamma, law, rtol, atol, max_steps, jac, wor
     attempts = 0
     while t < t_end:
         if attempts >= max_steps:
+            _keep(ctrl, reject, need_jac)
             return 2, t, h
         attempts += 1
         hmin = 16.0 * eps * abs(t)
         if h <= hmin or not (h > 0.0):
+            _keep(ctrl, reject, need_jac)
             return 1, t, h
         hh = min(h, hmax)
         last = False
@@ -524,6 +544,7 @@ def advance(y, t, t_end, h, hmax, D, gamma, law, rtol, atol, max_steps, jac, wor
             if watch_gap:
                 g = interface_gap(ynew, threshold)[1]
                 if prev_gap < gap_threshold <= g:
+                    _keep(ctrl, reject, need_jac)
                     return 3, t, hh
                 prev_gap = g
             if ctrl[2] > 0.0:
@@ -556,4 +577,5 @@ def advance(y, t, t_end, h, hmax, D, gamma, law, rtol, atol, max_steps, jac, wor
                 hnew = 0.1 * hh
             reject = True
             h = hnew
+    _keep(ctrl, reject, need_jac)
     return 0, t, h

@@ -10,13 +10,14 @@ still counts L sites per step (the model's work, not the kernel's).
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from ..kernels import map as K
 from ..observables import mean_density
-from .base import Problem, Progress, SolverResult, UnstableRunError
+from .base import Problem, Progress, SolverFailure, SolverResult, UnstableRunError
 
-__all__ = ["MapSolver", "SOLVER", "solve_map"]
+__all__ = ["MapSolver", "SOLVER", "solve_map", "steps_per_call", "SITE_UPDATES_PER_CALL"]
 
 
 def _raise_unstable(problem, seeds, status, bad_step, bad_site, base_step, rho):
@@ -30,6 +31,71 @@ def _raise_unstable(problem, seeds, status, bad_step, bad_site, base_step, rho):
         f"D = {problem.D}: the stability bound is D <= min(1/m(0), 1/M(gamma)) (docs/model.md)",
         seed=seeds[j], step=step, site=site,
     )
+
+
+#: Work of one compiled call, in site updates per thread: ~0.1-0.2 s, so that Ctrl-C is
+#: seen between calls. The steps taken, and so the results, do not depend on it.
+SITE_UPDATES_PER_CALL = 200_000_000
+
+
+def steps_per_call(n_seeds: int, L: int) -> int:
+    """Steps of the map per compiled call for ``n_seeds`` seeds of ``L`` sites."""
+    threads = max(1, min(nb.get_num_threads(), n_seeds))
+    per_thread = -(-n_seeds // threads)
+    return max(1, SITE_UPDATES_PER_CALL // max(1, L * per_thread))
+
+
+def _find_gap_origin(problem: Problem, rho: np.ndarray, law: int, check_range: bool,
+                     chunk: int, seeds: list[int], base: np.ndarray) -> np.ndarray:
+    """Steps to each seed's gap origin (state left there), searched in bounded calls.
+
+    Seeds still searching after a call continue from where they are (the search is the
+    same as in one call). A seed whose column did not change at all over a call is
+    stationary: its gap can never rise through the threshold, so the search stops
+    early with a :class:`SolverFailure` saying why; so it does at ``origin_max``.
+    """
+    n = rho.shape[0]
+    t_origin = np.zeros(n, np.int64)
+    pending = np.arange(n)
+    limit = int(problem.origin_max)
+    spent = 0
+    while pending.size:
+        m = min(max(1, chunk // 4), limit - spent)  # the search checks the gap every step
+        sub = np.ascontiguousarray(rho[pending])
+        before = sub.copy()
+        t = np.zeros(pending.size, np.int64)
+        st = np.zeros(pending.size, np.int64)
+        bs = np.zeros(pending.size, np.int64)
+        bsite = np.full(pending.size, -1, np.int64)
+        K.find_gap_origin(sub, problem.D, problem.gamma, law, problem.gap_threshold,
+                          problem.interface_threshold, np.int64(m), check_range, t, st, bs,
+                          bsite)
+        rho[pending] = sub
+        t_origin[pending] += t
+        if np.any(st == 1):
+            j = int(np.flatnonzero(st == 1)[0])
+            _raise_unstable(problem, [seeds[pending[j]]], np.array([1]), bs[j:j + 1],
+                            bsite[j:j + 1], base[pending[j]] + spent, sub[j:j + 1])
+        spent += m
+        still = st == 2
+        for jj in np.flatnonzero(still):
+            j = int(jj)
+            seed = seeds[int(pending[j])]
+            if np.array_equal(sub[j], before[j]):
+                raise SolverFailure(
+                    f"seed {seed}: the interface gap cannot rise to gap_threshold = "
+                    f"{problem.gap_threshold}: the column is stationary (it did not change "
+                    f"over {m} steps, by step {spent}); lower gap_threshold, start from a "
+                    "looser initial state, or use origin = 'start'",
+                    seed=seed, time=float(base[pending[j]] + spent))
+            if spent >= limit:
+                raise SolverFailure(
+                    f"seed {seed}: the interface gap did not rise to gap_threshold = "
+                    f"{problem.gap_threshold} within origin_max = {problem.origin_max:g} "
+                    "steps; lower gap_threshold or raise origin_max",
+                    seed=seed, time=float(base[pending[j]] + spent))
+        pending = pending[still]
+    return t_origin
 
 
 def solve_map(problem: Problem, progress: Progress | None = None) -> SolverResult:
@@ -68,22 +134,10 @@ def solve_map(problem: Problem, progress: Progress | None = None) -> SolverResul
     base = np.asarray(t_start, np.int64).copy()
     t0 = base.copy()
 
+    chunk = steps_per_call(n, L)
     t_origin = None
     if problem.origin == "gap":
-        t_origin = np.zeros(n, np.int64)
-        K.find_gap_origin(rho, problem.D, problem.gamma, law, problem.gap_threshold,
-                          problem.interface_threshold, np.int64(problem.origin_max), check_range,
-                          t_origin, status, bad_step, bad_site)
-        if np.any(status == 1):
-            _raise_unstable(problem, seeds, status, bad_step, bad_site, base, rho)
-        if np.any(status == 2):
-            j = int(np.flatnonzero(status == 2)[0])
-            raise UnstableRunError(
-                f"seed {seeds[j]}: the interface gap did not rise to gap_threshold = "
-                f"{problem.gap_threshold} within origin_max = {problem.origin_max:g} steps; "
-                "lower gap_threshold or raise origin_max",
-                seed=seeds[j],
-            )
+        t_origin = _find_gap_origin(problem, rho, law, check_range, chunk, seeds, base)
         t_origin = t_origin + base
         base = t_origin.copy()
 
@@ -99,12 +153,13 @@ def solve_map(problem: Problem, progress: Progress | None = None) -> SolverResul
     done = 0
     for k in range(T):
         nsteps = int(steps[k] - done)
-        if nsteps > 0:
-            K.advance(rho, nsteps, problem.D, problem.gamma, law, check_range,
+        while done < steps[k]:  # in calls of bounded work: Python sees Ctrl-C between them
+            m = min(chunk, int(steps[k]) - done)
+            K.advance(rho, m, problem.D, problem.gamma, law, check_range,
                       status, bad_step, bad_site)
             if np.any(status == 1):
                 _raise_unstable(problem, seeds, status, bad_step, bad_site, base + done, rho)
-            done = int(steps[k])
+            done += m
         K.reduce_observables(rho, problem.interface_threshold, h, b, g, bad,
                              bool(K.TRACK_TOP))
         if np.any(bad >= 0):

@@ -36,6 +36,8 @@ METHOD = (
 MASS_TOL = 1e-10
 #: Largest number of attempted steps for one seed.
 MAX_STEPS = 20_000_000
+#: Work of one compiled call, in site-steps (attempted steps x L): ~0.1-0.2 s.
+STEP_SITES_PER_CALL = 2_000_000
 #: During the search of the gap origin the step is at most max(ORIGIN_HMAX / D,
 #: ORIGIN_HREL * t), so that a short excursion of the gap above the threshold is not
 #: stepped over (the map looks at every unit step).
@@ -87,18 +89,27 @@ class OdeIntegrator:
         self.ipiv = np.zeros(L, dtype=np.int64)
         self.ynew = np.zeros(L)
         self.stats = np.zeros(K.N_STATS, dtype=np.int64)
-        self.ctrl = np.zeros(3)
+        self.ctrl = np.zeros(K.N_CTRL)
+        # attempted steps per compiled call: about 0.1-0.2 s of work, so that Ctrl-C
+        # is seen between calls (the steps taken do not depend on it)
+        self.steps_per_call = max(16, int(STEP_SITES_PER_CALL // max(L, 1)))
 
     def _call(self, t_end: float, hmax: float, watch_gap: bool = False,
               gap_threshold: float = 1.0, threshold: float = 0.0) -> tuple[int, float, float]:
-        attempted = int(self.stats[0] + self.stats[1])
-        budget = max(MAX_STEPS - attempted, 1)
-        status, t, h = K.advance(
-            self.y, self.t, float(t_end), self.h, float(hmax), self.D, self.gamma, self.law,
-            self.rtol, self.atol, budget, self.jac, self.work, self.ipiv, self.ynew,
-            self.stats, self.ctrl, watch_gap, float(gap_threshold), float(threshold),
-        )
-        return int(status), float(t), float(h)
+        """Integrate towards ``t_end`` in compiled calls of bounded work (see __init__)."""
+        t, h = self.t, self.h
+        while True:
+            attempted = int(self.stats[0] + self.stats[1])
+            budget = max(MAX_STEPS - attempted, 1)
+            chunk = min(budget, self.steps_per_call)
+            status, t, h = K.advance(
+                self.y, t, float(t_end), h, float(hmax), self.D, self.gamma, self.law,
+                self.rtol, self.atol, chunk, self.jac, self.work, self.ipiv, self.ynew,
+                self.stats, self.ctrl, watch_gap, float(gap_threshold), float(threshold),
+            )
+            if status == 2 and chunk < budget:
+                continue  # this call's share is done; Python sees Ctrl-C here
+            return int(status), float(t), float(h)
 
     def _fail(self, status: int, t: float, h: float, what: str) -> NoReturn:
         y = self.y
@@ -174,6 +185,7 @@ class OdeIntegrator:
         self.y[:] = y_hi
         self.t = self.t + hi
         self.h = h_cross
+        self.ctrl[3:] = 0.0  # the trials used the scratch: start the next call fresh
         return self.t
 
     def _trial(self, h: float) -> npt.NDArray[np.float64]:
@@ -181,6 +193,7 @@ class OdeIntegrator:
         y = self.y.copy()
         t_end = self.t + h
         ctrl = self.ctrl.copy()
+        ctrl[3:] = 0.0  # a fresh start: not after a rejection, Jacobian to be computed
         stats = self.stats.copy()
         status, t, _ = K.advance(
             y, self.t, t_end, h, h, self.D, self.gamma, self.law, self.rtol, self.atol,
