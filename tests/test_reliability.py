@@ -218,3 +218,100 @@ def test_start_from_a_sweep_archive_is_refused_clearly(tmp_path):
     granlog.to_netcdf(granlog.run(s, progress=False), path)
     with pytest.raises(SceneError, match="a sweep archive"):
         granlog.run(Scene(L=16, t_max=100, start_from=str(path)), progress=False)
+
+
+# ----------------------------------------------------------------------- bounded calls
+def _digest_run(scene):
+    import sys
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from _digest import digest_dataset
+
+    return digest_dataset(granlog.run(scene, progress=False))
+
+
+@pytest.mark.parametrize("kw", [
+    dict(L=64, seeds=3, t_max=20000, n_times=6),
+    dict(L=64, seeds=3, t_max=5000, n_times=6, origin="gap", mobility="fermi"),
+    dict(L=32, seeds=2, t_max=3000, n_times=5, gamma=3.0, D=0.9, check=False),
+])
+def test_map_in_small_calls_is_bitwise_one_call(monkeypatch, kw):
+    import granlog.solvers.map as M
+
+    whole = _digest_run(Scene(**kw))
+    monkeypatch.setattr(M, "SITE_UPDATES_PER_CALL", 777)  # a dozen steps per call
+    assert M.steps_per_call(3, 64) < 20
+    assert _digest_run(Scene(**kw)) == whole
+
+
+def test_map_in_small_calls_reports_the_same_unstable_step_and_site(monkeypatch):
+    import granlog.solvers.map as M
+
+    s = Scene(L=32, seeds=3, t_max=2000, n_times=8, gamma=3.0, D=1.6, check=False)
+    with pytest.raises(granlog.UnstableRunError) as whole:
+        granlog.run(s, progress=False)
+    monkeypatch.setattr(M, "SITE_UPDATES_PER_CALL", 500)
+    with pytest.raises(granlog.UnstableRunError) as parts:
+        granlog.run(s, progress=False)
+    a, b = whole.value, parts.value
+    assert (a.seed, a.step, a.site) == (b.seed, b.step, b.site) and str(a) == str(b)
+
+
+@pytest.mark.parametrize("origin", ["start", "gap"])
+def test_ode_in_small_calls_is_bitwise_one_call(monkeypatch, origin):
+    import granlog.solvers.ode as O
+
+    kw = dict(L=48, seeds=2, solver="ode", t_max=1e7, n_times=8, origin=origin,
+              rtol=1e-9, atol=1e-13)
+    whole = granlog.run(Scene(**kw), progress=False)
+    monkeypatch.setattr(O, "STEP_SITES_PER_CALL", 48 * 5)  # 16 steps per call (minimum)
+    parts = granlog.run(Scene(**kw), progress=False)
+    for name in whole.variables:
+        np.testing.assert_array_equal(parts[name].values, whole[name].values, err_msg=name)
+    for k in ("solver_steps", "solver_rejected", "solver_jac_evals", "solver_lu"):
+        assert parts.attrs[k] == whole.attrs[k], k
+
+
+def test_a_stationary_column_stops_the_gap_search_early():
+    import time
+
+    s = Scene(L=64, initial=np.ones(64), origin="gap", t_max=100, origin_max=1e12)
+    t0 = time.perf_counter()
+    with pytest.raises(granlog.SolverFailure, match="the column is stationary"):
+        granlog.run(s, progress=False)
+    assert time.perf_counter() - t0 < 30  # not 1e12 steps
+
+
+def _interrupt(cmd, tmp_path, after):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "granlog.cli", *cmd], cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    time.sleep(after)
+    t0 = time.perf_counter()
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    return p.returncode, err, time.perf_counter() - t0
+
+
+@pytest.mark.parametrize("fields", [
+    # the map over one long output interval (1e7 steps of 2 x 1024 sites: ~20 s)
+    ["L = 1024", "seeds = 2", "times = [0, 10000000]"],
+    # an unreachable gap-origin search
+    ["L = 1024", "origin = 'gap'", "gap_threshold = 1.0", "t_max = 10"],
+    # the ode at a tight tolerance for a long time
+    ["L = 1024", "solver = 'ode'", "rtol = 1e-14", "atol = 1e-30", "t_max = 1e12"],
+])
+def test_ctrl_c_stops_long_calls_within_a_second(tmp_path, fields):
+    scene = tmp_path / "long.toml"
+    scene.write_text("\n".join(fields) + "\n")
+    rc, err, waited = _interrupt(["run", str(scene), "-o", "out.nc", "--no-progress"],
+                                 tmp_path, after=4.0)
+    assert rc == 130, err
+    assert err.strip() == "granlog run: interrupted"
+    assert waited < 3.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml"]  # nothing left
