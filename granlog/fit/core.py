@@ -12,17 +12,39 @@ Failures are data: too few points, non-finite data, constant data, an exception 
 lmfit, no convergence, no error bars, non-finite results or a parameter ending on a
 bound give ``success = False``, NaN values and standard errors, and the reason in
 ``message``; the other slices are unaffected.
+
+Laws that are linear in some of their parameters (Eq. (1) in rho_inf and delta_rho_inf
+once G and tau are fixed, the rivals of :mod:`granlog.fit.laws` in rho_inf and their
+amplitudes) can be fitted by variable projection first: :func:`refine_separable`,
+passed as ``refine`` to :func:`fit_slice` or :func:`fit_along`, minimises the residual
+over the nonlinear parameters only, the linear ones solved by least squares at every
+step, with the analytic Jacobian of the projected residual (Kaufman's approximation),
+and lmfit then starts from that point; lmfit's fit judges the outcome as without it.
+Over a short window, where Levenberg-Marquardt on all the parameters crawls along a
+nearly flat valley for thousands of evaluations, the projected problem converges in
+tens (see docs/fitting.md).
 """
 
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
 
-__all__ = ["fit_along", "fit_slice", "SliceFit", "FitError", "STATS", "check_errors"]
+__all__ = [
+    "fit_along",
+    "fit_slice",
+    "SliceFit",
+    "FitError",
+    "STATS",
+    "check_errors",
+    "Separable",
+    "solve_separable",
+    "refine_separable",
+]
 
 #: Scalar companions of each fit, in the order of the ``stat`` axis of the block output.
 STATS = ("chisqr", "redchi", "aic", "bic", "ndata", "nfev", "x_first", "x_last", "success")
@@ -42,6 +64,8 @@ _META = {
     "success": ("fit converged, with error bars, no parameter on a bound", "1"),
     "message": ("outcome of the fit", None),
     "report": ("lmfit fit report", None),
+    "endpoint": ("parameters where the optimiser stopped (= value when success; also for "
+                 "flagged fits)", None),
 }
 
 
@@ -51,7 +75,11 @@ class FitError(RuntimeError):
 
 @dataclass
 class SliceFit:
-    """Outcome of one fit (arrays over the model's parameters)."""
+    """Outcome of one fit (arrays over the model's parameters).
+
+    ``endpoint`` holds the parameters where the optimiser stopped, also for a flagged
+    fit (whose ``value`` is NaN); NaN when lmfit did not run.
+    """
 
     value: np.ndarray
     stderr: np.ndarray
@@ -60,13 +88,14 @@ class SliceFit:
     stats: np.ndarray
     message: str
     report: str
+    endpoint: np.ndarray | None = None
 
     @property
     def success(self):
         return bool(self.stats[STATS.index("success")])
 
 
-def _failed(npar, message, *, init=None, stats=None, report=""):
+def _failed(npar, message, *, init=None, stats=None, report="", endpoint=None):
     st = np.full(len(STATS), np.nan) if stats is None else stats
     st[STATS.index("success")] = 0.0
     return SliceFit(
@@ -77,6 +106,7 @@ def _failed(npar, message, *, init=None, stats=None, report=""):
         stats=st,
         message=message,
         report=report,
+        endpoint=np.full(npar, np.nan) if endpoint is None else endpoint,
     )
 
 
@@ -87,7 +117,8 @@ def _at_bound(par, tol):
     return None
 
 
-def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, guess_kws=None):
+def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, guess_kws=None,
+              refine=None):
     """Fit ``model`` to one 1-D data set and judge the outcome.
 
     Parameters
@@ -106,6 +137,9 @@ def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, gue
         Extra keywords for :meth:`lmfit.Model.fit` (``method``, ``max_nfev``, ...).
     guess_kws : dict, optional
         Extra keywords for ``model.guess`` (parameter values to impose).
+    refine : callable, optional
+        ``refine(model, x, y, params) -> params``: a better start than the guess for
+        lmfit's fit (e.g. :func:`refine_separable`); ``init_value`` stays the guess.
 
     Returns
     -------
@@ -135,6 +169,8 @@ def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, gue
     try:
         params = model.guess(y, **{xname: x}, **(guess_kws or {}))
         init = np.array([params[p].value for p in names], dtype=np.float64)
+        if refine is not None:
+            params = refine(model, x, y, params)
         result = model.fit(y, params, **{xname: x}, **(fit_kws or {}))
     except Exception as exc:  # noqa: BLE001 (any failure of lmfit is data)
         return _failed(npar, f"lmfit raised {type(exc).__name__}: {exc}", stats=stats)
@@ -148,6 +184,7 @@ def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, gue
     except Exception as exc:  # noqa: BLE001
         report = f"(no report: {type(exc).__name__}: {exc})"
     value = np.array([result.params[p].value for p in names], dtype=np.float64)
+    endpoint = value.copy()
     stderr = np.array([np.nan if result.params[p].stderr is None else result.params[p].stderr
                        for p in names], dtype=np.float64)
     reasons = []
@@ -164,7 +201,7 @@ def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, gue
     lm_message = str(result.message)
     if reasons:
         return _failed(npar, "; ".join(reasons) + f" (lmfit: {lm_message})", init=init,
-                       stats=stats, report=report)
+                       stats=stats, report=report, endpoint=endpoint)
     correl = np.eye(npar)
     for i, p in enumerate(names):
         for j, q in enumerate(names):
@@ -173,11 +210,291 @@ def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, gue
                 correl[i, j] = np.nan if c is None else c
     stats[STATS.index("success")] = 1.0
     return SliceFit(value=value, stderr=stderr, init_value=init, correl=correl, stats=stats,
-                    message=lm_message, report=report)
+                    message=lm_message, report=report, endpoint=endpoint)
 
 
-def _fit_block(y, x, mask, *, model, min_points, bound_tol, fit_kws, guess_kws):
-    """Fit every 1-D slice (last axis) of a block; returns the six stacked outputs."""
+# ------------------------------------------------------------ variable projection
+@dataclass(frozen=True)
+class Separable:
+    """A law written as ``f0(x; theta) + Phi(x; theta) @ c``, linear in ``c``.
+
+    Parameters
+    ----------
+    nonlinear : tuple of str
+        Names of the nonlinear parameters ``theta`` (q of them).
+    linear : tuple of str
+        Names of the linear parameters ``c`` (m of them, may be empty), in the order of
+        the columns of ``Phi``.
+    terms : callable
+        ``terms(x, *theta) -> (f0, df0, Phi, dPhi)``: ``f0`` (n,) or None, its
+        derivatives ``df0`` (n, q) or None, the design matrix ``Phi`` (n, m) and its
+        derivatives ``dPhi`` (n, m, q), all with respect to the parameters themselves
+        (not to any internal transform).
+    """
+
+    nonlinear: tuple
+    linear: tuple
+    terms: Callable
+
+
+def _transform(lo, hi):
+    """``(to_external, d external / d internal, to_internal)`` for bounds [lo, hi].
+
+    ``lo + e^s`` for a lower bound, ``hi - e^s`` for an upper one, a logistic for
+    both, the identity for none. Logarithmic coordinates suit the time scales and
+    exponents of these laws (they span decades); in lmfit's own (Minuit-style)
+    coordinates the projected search takes many more steps.
+    """
+    if np.isfinite(lo) and np.isfinite(hi):
+        span = hi - lo
+
+        def ext(s):
+            return lo + span / (1.0 + np.exp(-s))
+
+        def dext(s):
+            e = 1.0 / (1.0 + np.exp(-s))
+            return span * e * (1.0 - e)
+
+        def internal(v):
+            u = min(max((v - lo) / span, 1e-12), 1.0 - 1e-12)
+            return float(np.log(u / (1.0 - u)))
+    elif np.isfinite(lo):
+        def ext(s):
+            return lo + np.exp(s)
+
+        dext = np.exp
+
+        def internal(v):
+            return float(np.log(max(v - lo, 1e-12 * max(1.0, abs(lo)))))
+    elif np.isfinite(hi):
+        def ext(s):
+            return hi - np.exp(s)
+
+        def dext(s):
+            return -np.exp(s)
+
+        def internal(v):
+            return float(np.log(max(hi - v, 1e-12 * max(1.0, abs(hi)))))
+    else:
+        def ext(s):
+            return s
+
+        def dext(s):
+            return 1.0
+
+        def internal(v):
+            return float(v)
+    return ext, dext, internal
+
+
+def _orthonormal(Phi):
+    """Orthonormal basis ``Q`` (n, r) of the columns of ``Phi`` and ``R`` (r, m).
+
+    Classical Gram-Schmidt with one reorthogonalisation ("twice is enough"): as
+    accurate as Householder QR for these few columns, and cheaper for small m. A
+    column within 1e-13 (relative) of the span of the previous ones is dropped
+    (rank-deficient design; its coefficient is 0).
+    """
+    n, m = Phi.shape
+    cols, rows = [], []
+    R = np.zeros((m, m))
+    for j in range(m):
+        v = Phi[:, j]
+        scale = np.sqrt(v @ v)
+        if cols:
+            Q = np.stack(cols, axis=1)
+            h = Q.T @ v
+            v = v - Q @ h
+            h2 = Q.T @ v
+            v = v - Q @ h2
+            R[rows, j] = h + h2
+        nv = np.sqrt(v @ v)
+        if nv > 1e-13 * scale and nv > 0:
+            cols.append(v / nv)
+            rows.append(j)
+            R[j, j] = nv
+    Q = np.stack(cols, axis=1) if cols else np.zeros((n, 0))
+    return Q, R, rows
+
+
+class _Projected:
+    """The projected residual of a :class:`Separable` law and its Kaufman Jacobian.
+
+    For ``y ~ f0 + Phi c`` with ``Q`` an orthonormal basis of the columns of ``Phi``,
+    the projected residual is ``r = P (y - f0)`` with ``P = I - Q Q^T``, and Kaufman's
+    Jacobian is ``J_k = -P (d f0/d theta_k + d Phi/d theta_k c)`` (chained with the
+    bound transform of each parameter). Evaluations are cached per point: MINPACK
+    asks for the Jacobian at the point whose residual it just had.
+    """
+
+    def __init__(self, sep, x, y, bounds):
+        self.sep, self.x, self.y = sep, x, y
+        self.tr = [_transform(lo, hi) for lo, hi in bounds]
+        self.s = None
+        self.J = None
+        self.nev = 0
+
+    def theta(self, s):
+        return [ext(v) for (ext, _, _), v in zip(self.tr, s, strict=True)]
+
+    def _eval(self, s):
+        if self.s is not None and np.array_equal(s, self.s):
+            return
+        self.nev += 1
+        self.s = np.array(s, dtype=np.float64)
+        self.J = None
+        with np.errstate(all="ignore"):
+            f0, df0, Phi, dPhi = self.sep.terms(self.x, *self.theta(s))
+            z = self.y if f0 is None else self.y - f0
+            m = Phi.shape[1]
+            Q, R, rows = _orthonormal(Phi) if m else (np.zeros((z.size, 0)), None, [])
+            qz = Q.T @ z
+            r = z - Q @ qz
+            c = np.zeros(m)
+            for i in range(len(rows) - 1, -1, -1):  # back-substitution, R c = Q^T z
+                j = rows[i]
+                c[j] = (qz[i] - R[j, rows[i + 1:]] @ c[rows[i + 1:]]) / R[j, j]
+        self.parts = (df0, dPhi, Q, c)
+        self.c = c
+        self.r = r if np.all(np.isfinite(r)) else np.full_like(self.y, 1e150)
+
+    def fun(self, s):
+        self._eval(s)
+        return self.r
+
+    def jac(self, s):
+        self._eval(s)
+        if self.J is None:
+            df0, dPhi, Q, c = self.parts
+            chain = np.array([d(v) for (_, d, _), v in zip(self.tr, self.s, strict=True)])
+            with np.errstate(all="ignore"):
+                A = np.einsum("imk,m->ik", dPhi, c) if c.size else 0.0
+                if df0 is not None:
+                    A = A + df0
+                A = np.broadcast_to(A, (self.y.size, len(self.s)))
+                J = -(A - Q @ (Q.T @ A)) * chain
+            self.J = J if np.all(np.isfinite(J)) else np.zeros((self.y.size, len(self.s)))
+        return self.J
+
+
+def solve_separable(sep, x, y, start, bounds, *, max_nfev=None, ftol=1.5e-8, xtol=1.5e-8):
+    """Least squares of a :class:`Separable` law by variable projection.
+
+    Minimises ``|y - f0 - Phi c|^2`` over the nonlinear parameters only (Levenberg-
+    Marquardt, MINPACK's ``lmder`` through :func:`scipy.optimize.leastsq`, with the
+    analytic Jacobian of the projected residual), ``c`` solved by least squares at each
+    step. Bounds on the nonlinear parameters are kept by a transform (log for one
+    bound, logistic for two); the linear ones are free.
+
+    Parameters
+    ----------
+    sep : Separable
+        The law.
+    x, y : ndarray, shape (n,)
+        Independent variable and data.
+    start : sequence of float
+        Starting nonlinear parameters (inside their bounds).
+    bounds : sequence of (float, float)
+        (min, max) of each nonlinear parameter (``-inf`` / ``inf`` when open).
+    max_nfev : int, optional
+        Evaluations allowed (default 200 (q + 1)).
+    ftol, xtol : float
+        Relative tolerances of ``lmder`` on the sum of squares and on the parameters.
+
+    Returns
+    -------
+    dict
+        ``theta`` (q,), ``coef`` (m,), ``rss``, ``nfev``, ``ier`` (MINPACK's code; 1-4
+        converged).
+    """
+    from scipy.optimize import leastsq  # keeps ``import granlog.fit`` light
+
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    prob = _Projected(sep, x, y, bounds)
+    s0 = np.array([t[2](v) for t, v in zip(prob.tr, start, strict=True)])
+    q = len(s0)
+    if max_nfev is None:
+        max_nfev = 200 * (q + 1)
+    with np.errstate(all="ignore"):
+        s, _, info, _, ier = leastsq(prob.fun, s0, Dfun=prob.jac, full_output=True,
+                                     ftol=ftol, xtol=xtol, gtol=0.0, maxfev=int(max_nfev))
+    prob._eval(s)
+    return {"theta": np.array(prob.theta(s), dtype=np.float64), "coef": prob.c,
+            "rss": float(prob.r @ prob.r), "nfev": int(info["nfev"]), "ier": int(ier)}
+
+
+def _inside(par, v):
+    """``v`` moved just inside the bounds of ``par`` (as the laws' guesses do)."""
+    lo, hi = par.min, par.max
+    if np.isfinite(lo):
+        v = max(v, lo + 1e-12 * max(1.0, abs(lo)))
+    if np.isfinite(hi):
+        v = min(v, hi - 1e-12 * max(1.0, abs(hi)))
+    return float(v)
+
+
+def refine_separable(model, x, y, params):
+    """A start for lmfit's fit by variable projection (``refine`` of :func:`fit_slice`).
+
+    ``model.separable()`` gives the law as a :class:`Separable` (parameters outside it
+    must be fixed: the law's ``terms`` holds their values); :func:`solve_separable`
+    minimises from ``params`` (the guess). The solution replaces the start when it
+    lowers the sum of squares and every parameter lies inside its bounds (an
+    out-of-bounds linear coefficient, e.g. rho_inf > 1, is left to lmfit's bounded fit
+    from the guess). The original ``params`` come back whenever the law is not
+    separable, a parameter of the law is fixed, or anything fails.
+
+    Parameters
+    ----------
+    model : lmfit.Model
+        With a ``separable()`` method returning a :class:`Separable`.
+    x, y : ndarray
+        Independent variable and data (finite).
+    params : lmfit.Parameters
+        The guess.
+
+    Returns
+    -------
+    lmfit.Parameters
+        The refined start (a copy) or ``params`` itself.
+    """
+    sep_of = getattr(model, "separable", None)
+    if sep_of is None:
+        return params
+    try:
+        sep = sep_of()
+        pre = model.prefix
+        nl = [pre + n for n in sep.nonlinear]
+        lin = [pre + n for n in sep.linear]
+        if not all(params[n].vary and params[n].expr is None for n in nl + lin):
+            return params  # a parameter of the projection is fixed or constrained
+        if any(params[n].vary for n in model.param_names if n not in nl + lin):
+            return params  # a varying parameter the projection does not know
+        start = [params[n].value for n in nl]
+        bounds = [(params[n].min, params[n].max) for n in nl]
+        sol = solve_separable(sep, x, y, start, bounds)
+        xname = model.independent_vars[0]
+        with np.errstate(all="ignore"):
+            r0 = y - model.eval(params, **{xname: x})
+        rss0 = float(r0 @ r0) if np.all(np.isfinite(r0)) else np.inf
+        if not (np.isfinite(sol["rss"]) and sol["rss"] <= rss0):
+            return params
+        values = dict(zip(nl, sol["theta"], strict=True))
+        values.update(zip(lin, sol["coef"], strict=True))
+        for n, v in values.items():
+            if not (np.isfinite(v) and params[n].min <= v <= params[n].max):
+                return params
+        out = params.copy()
+        for n, v in values.items():
+            out[n].set(value=_inside(out[n], v))
+        return out
+    except Exception:  # noqa: BLE001 (a failed refinement keeps the guess)
+        return params
+
+
+def _fit_block(y, x, mask, *, model, min_points, bound_tol, fit_kws, guess_kws, refine=None):
+    """Fit every 1-D slice (last axis) of a block; returns the seven stacked outputs."""
     model = copy.deepcopy(model)  # one private Model per block (threads)
     y, x, mask = np.broadcast_arrays(y, x, mask)
     lead = y.shape[:-1]
@@ -185,22 +502,24 @@ def _fit_block(y, x, mask, *, model, min_points, bound_tol, fit_kws, guess_kws):
     value = np.empty(lead + (npar,))
     stderr = np.empty(lead + (npar,))
     init = np.empty(lead + (npar,))
+    endpoint = np.empty(lead + (npar,))
     correl = np.empty(lead + (npar, npar))
     stats = np.empty(lead + (len(STATS),))
     texts = np.empty(lead + (len(_TEXTS),), dtype=object)
     for idx in np.ndindex(*lead):
         sel = mask[idx].astype(bool)
         r = fit_slice(model, x[idx][sel], y[idx][sel], min_points=min_points,
-                      bound_tol=bound_tol, fit_kws=fit_kws, guess_kws=guess_kws)
+                      bound_tol=bound_tol, fit_kws=fit_kws, guess_kws=guess_kws,
+                      refine=refine)
         value[idx], stderr[idx], init[idx] = r.value, r.stderr, r.init_value
-        correl[idx], stats[idx] = r.correl, r.stats
+        correl[idx], stats[idx], endpoint[idx] = r.correl, r.stats, r.endpoint
         texts[idx + (0,)] = r.message
         texts[idx + (1,)] = r.report
-    return value, stderr, init, correl, stats, texts
+    return value, stderr, init, correl, stats, texts, endpoint
 
 
 def fit_along(y, model, *, dim, x=None, mask=None, min_points=None, bound_tol=1e-8,
-              fit_kws=None, guess_kws=None, errors="coerce"):
+              fit_kws=None, guess_kws=None, errors="coerce", refine=None, endpoint=False):
     """Fit ``model`` along ``dim`` of ``y``, once per index of every other dimension.
 
     Parameters
@@ -219,12 +538,15 @@ def fit_along(y, model, *, dim, x=None, mask=None, min_points=None, bound_tol=1e
     mask : xarray.DataArray of bool, optional
         Points to fit (default: all); may vary along other dimensions (e.g. the sites
         below each profile's interface).
-    min_points, bound_tol, fit_kws, guess_kws
+    min_points, bound_tol, fit_kws, guess_kws, refine
         See :func:`fit_slice`.
     errors : {"coerce", "raise"}
         ``"coerce"``: failed fits are recorded (``success = False``, NaN values,
         ``message``); ``"raise"``: raise :class:`FitError` naming every failed slice
         (this computes a lazy result).
+    endpoint : bool
+        Also return ``endpoint`` (..., param): where the optimiser stopped, defined for
+        flagged fits too (default: not part of the output).
 
     Returns
     -------
@@ -232,7 +554,8 @@ def fit_along(y, model, *, dim, x=None, mask=None, min_points=None, bound_tol=1e
         ``value``, ``stderr``, ``init_value`` (..., param); ``correl`` (..., param,
         param2); ``chisqr``, ``redchi``, ``aic``, ``bic``, ``ndata``, ``nfev``,
         ``x_first``, ``x_last`` (first and last fitted x), ``success``, ``message``,
-        ``report`` (...), where ... are the dimensions of ``y`` other than ``dim``.
+        ``report`` (...), where ... are the dimensions of ``y`` other than ``dim``;
+        with ``endpoint=True`` also ``endpoint`` (..., param).
     """
     if errors not in ("coerce", "raise"):
         raise ValueError(f"errors = {errors!r}: allowed 'coerce' or 'raise'")
@@ -252,15 +575,15 @@ def fit_along(y, model, *, dim, x=None, mask=None, min_points=None, bound_tol=1e
         _fit_block, y.astype(np.float64), x, mask,
         input_core_dims=core,
         output_core_dims=[["param"], ["param"], ["param"], ["param", "param2"], ["stat"],
-                          ["text"]],
+                          ["text"], ["param"]],
         kwargs={"model": model, "min_points": min_points, "bound_tol": bound_tol,
-                "fit_kws": fit_kws, "guess_kws": guess_kws},
+                "fit_kws": fit_kws, "guess_kws": guess_kws, "refine": refine},
         dask="parallelized",
-        output_dtypes=[np.float64] * 5 + [object],
+        output_dtypes=[np.float64] * 5 + [object, np.float64],
         dask_gufunc_kwargs={"output_sizes": {"param": npar, "param2": npar,
                                              "stat": len(STATS), "text": len(_TEXTS)}},
     )
-    value, stderr, init, correl, stats, texts = out
+    value, stderr, init, correl, stats, texts, ends = out
     data = {"value": value, "stderr": stderr, "init_value": init, "correl": correl}
     for k, name in enumerate(STATS):
         data[name] = stats.isel(stat=k, drop=True)
@@ -269,8 +592,12 @@ def fit_along(y, model, *, dim, x=None, mask=None, min_points=None, bound_tol=1e
     data["success"] = data["success"] == 1.0
     data["message"] = texts.isel(text=0, drop=True)
     data["report"] = texts.isel(text=1, drop=True)
+    if endpoint:
+        data["endpoint"] = ends
     ds = xr.Dataset(data).assign_coords(param=("param", names), param2=("param2", names))
     for name, (long_name, units) in _META.items():
+        if name not in ds:
+            continue
         ds[name].attrs["long_name"] = long_name
         if units is not None:
             ds[name].attrs["units"] = units
