@@ -57,6 +57,8 @@ import lmfit
 import numpy as np
 from scipy.special import expit
 
+from .core import Separable
+
 __all__ = [
     "two_exponentials",
     "power_law",
@@ -76,6 +78,11 @@ __all__ = [
     "EXTRA_PARAMETERS",
     "RestartsMixin",
     "RESTARTS",
+    "knight_terms",
+    "two_exponentials_terms",
+    "power_law_terms",
+    "stretched_exponential_terms",
+    "KNIGHT_SEPARABLE",
 ]
 
 #: Parameters read from the data and held fixed in the fit that still count as estimated
@@ -224,6 +231,61 @@ def step_profile(z, rho_1=0.95, s=5e-4, beta=2.0, b=500.0):
     return inside * fill
 
 
+# ------------------------------------------------------------- separable forms
+# Each relaxation law with a final density is linear in rho_inf and its amplitudes:
+# rho(t) = Phi(t; theta) @ c with the columns below. ``*_terms(t, *theta)`` returns
+# (f0, df0, Phi, dPhi) as :class:`granlog.fit.core.Separable` wants them, dPhi the
+# derivatives of the columns with respect to theta (n, m, q).
+def knight_terms(t, G, tau):
+    """Eq. (1) as ``rho_inf * 1 + delta_rho_inf * (-1 / (1 + G ln(1 + t/tau)))``."""
+    u = np.log1p(t / tau)
+    f = 1.0 / (1.0 + G * u)
+    Phi = np.stack([np.ones_like(t), -f], axis=-1)
+    dPhi = np.zeros((t.size, 2, 2))
+    dPhi[:, 1, 0] = u * f * f
+    dPhi[:, 1, 1] = -G * t / (tau * (tau + t)) * f * f
+    return None, None, Phi, dPhi
+
+
+def two_exponentials_terms(t, tau1, tau2):
+    """:func:`two_exponentials` as ``rho_inf - A1 e^{-t/tau1} - A2 e^{-t/tau2}``."""
+    e1, e2 = np.exp(-t / tau1), np.exp(-t / tau2)
+    Phi = np.stack([np.ones_like(t), -e1, -e2], axis=-1)
+    dPhi = np.zeros((t.size, 3, 2))
+    dPhi[:, 1, 0] = -e1 * t / tau1**2
+    dPhi[:, 2, 1] = -e2 * t / tau2**2
+    return None, None, Phi, dPhi
+
+
+def power_law_terms(t, tau, p):
+    """:func:`power_law` as ``rho_inf * 1 + A * (-(1 + t/tau)^(-p))``."""
+    w = np.log1p(t / tau)
+    g = np.exp(-p * w)
+    Phi = np.stack([np.ones_like(t), -g], axis=-1)
+    dPhi = np.zeros((t.size, 2, 2))
+    dPhi[:, 1, 0] = -p * g * t / (tau * (tau + t))
+    dPhi[:, 1, 1] = g * w
+    return None, None, Phi, dPhi
+
+
+def stretched_exponential_terms(t, tau, beta):
+    """:func:`stretched_exponential` as ``rho_inf * 1 + A * (-exp(-(t/tau)^beta))``."""
+    tp = np.maximum(t, 0.0)
+    ln = np.log(np.where(tp > 0, tp, 1.0) / tau)
+    xb = np.where(tp > 0, np.exp(beta * ln), 0.0)
+    e = np.exp(-xb)
+    Phi = np.stack([np.ones_like(t), -e], axis=-1)
+    dPhi = np.zeros((t.size, 2, 2))
+    dPhi[:, 1, 0] = -e * xb * beta / tau
+    dPhi[:, 1, 1] = np.where(tp > 0, e * xb * ln, 0.0)
+    return None, None, Phi, dPhi
+
+
+#: Eq. (1) as a separable law (for :func:`granlog.fit.core.refine_separable`).
+KNIGHT_SEPARABLE = Separable(nonlinear=("G", "tau"), linear=("rho_inf", "delta_rho_inf"),
+                             terms=knight_terms)
+
+
 # ------------------------------------------------------------------------ guess helpers
 def _finite(x, y):
     x = np.asarray(x, dtype=float)
@@ -243,23 +305,45 @@ def _time_grid(t, n=36):
 def _varpro(y, grid, basis, ok=None):
     """Best grid point of a variable-projection scan.
 
-    For each tuple ``q`` of nonlinear parameters in ``grid``, ``basis(q)`` returns the
-    design matrix (n, m) of the linear ones; the linear coefficients come from least
-    squares. ``ok(coef)`` rejects unphysical solutions. Returns ``(q, coef)`` of the
-    smallest residual, or ``(None, None)``.
+    For each tuple ``q`` of nonlinear parameters in ``grid``, the linear ones come from
+    least squares on the design matrix of ``q``. ``basis`` is vectorised: called with one
+    array per nonlinear parameter (shape (g,)), it returns the g stacked design matrices
+    (g, n, m), solved all at once by QR (rank-deficient ones, rare, one by one with
+    :func:`numpy.linalg.lstsq`). ``ok(coef)`` rejects unphysical solutions (``coef`` of
+    shape (m, g), result of shape (g,)). Returns ``(q, coef)`` of the smallest residual
+    (the first such grid point), or ``(None, None)``.
     """
-    best, best_q, best_c = np.inf, None, None
-    for q in grid:
-        M = basis(*q)
-        if not np.all(np.isfinite(M)):
-            continue
-        coef, *_ = np.linalg.lstsq(M, y, rcond=None)
-        if ok is not None and not ok(coef):
-            continue
-        r = float(np.sum((M @ coef - y) ** 2))
-        if r < best:
-            best, best_q, best_c = r, q, coef
-    return best_q, best_c
+    grid = list(grid)
+    if not grid:
+        return None, None
+    cols = [np.array([q[k] for q in grid], dtype=float) for k in range(len(grid[0]))]
+    with np.errstate(all="ignore"):
+        M = np.asarray(basis(*cols), dtype=float)
+    finite = np.all(np.isfinite(M), axis=(1, 2))
+    M = np.where(finite[:, None, None], M, 0.0)
+    with np.errstate(all="ignore"):
+        Q, R = np.linalg.qr(M)
+        diag = np.abs(np.diagonal(R, axis1=1, axis2=2))
+        full = np.all(diag > 1e-10 * np.maximum(diag.max(axis=1, keepdims=True), 1e-300),
+                      axis=1)
+        R = np.where(full[:, None, None], R, np.eye(R.shape[-1]))
+        coef = np.linalg.solve(R, np.einsum("gnm,n->gm", Q, y)[..., None])[..., 0]
+    for k in np.nonzero(finite & ~full)[0]:
+        coef[k] = np.linalg.lstsq(M[k], y, rcond=None)[0]
+    r = np.sum((np.einsum("gnm,gm->gn", M, coef) - y) ** 2, axis=1)
+    good = finite & np.isfinite(r)
+    if ok is not None:
+        good &= np.asarray(ok(coef.T), dtype=bool)
+    if not good.any():
+        return None, None
+    k = int(np.argmin(np.where(good, r, np.inf)))
+    return grid[k], coef[k]
+
+
+def _columns(n_grid, *cols):
+    """Stack design-matrix columns, each (n,) or (g, n), into g matrices (g, n, m)."""
+    n = np.shape(cols[0])[-1]
+    return np.stack([np.broadcast_to(c, (n_grid, n)) for c in cols], axis=-1)
 
 
 def _rho_inf_start(y, coef0=None):
@@ -271,7 +355,8 @@ def _rho_inf_start(y, coef0=None):
 
 
 def _physical(coef):
-    return coef[0] <= 1.0 and np.all(coef[1:] >= 0.0)
+    """rho_inf <= 1 and amplitudes >= 0 (``coef`` of shape (m,) or (m, g))."""
+    return (coef[0] <= 1.0) & np.all(coef[1:] >= 0.0, axis=0)
 
 
 def _fallback_amplitude(y):
@@ -363,6 +448,12 @@ class TwoExponentialsModel(_Law):
         for k in ("tau1", "tau2"):
             self.set_param_hint(k, min=_TINY)
 
+    @staticmethod
+    def separable():
+        """The law as a :class:`~granlog.fit.core.Separable` (rho_inf, A1, A2 linear)."""
+        return Separable(nonlinear=("tau1", "tau2"), linear=("rho_inf", "A1", "A2"),
+                         terms=two_exponentials_terms)
+
     def guess(self, data, t=None, **kwargs):
         """Scan ``tau1 < tau2`` on a log grid; ``rho_inf``, ``A1``, ``A2`` by least squares."""
         t, y = _finite(self._x(t, kwargs), data)
@@ -370,7 +461,8 @@ class TwoExponentialsModel(_Law):
         grid = [(a, b) for a, b in itertools.combinations(taus, 2)]
         q, coef = _varpro(
             y, grid,
-            lambda a, b: np.column_stack([np.ones_like(t), -np.exp(-t / a), -np.exp(-t / b)]),
+            lambda a, b: _columns(a.size, np.ones_like(t), -np.exp(-t / a[:, None]),
+                                  -np.exp(-t / b[:, None])),
             ok=_physical,
         )
         if q is None:
@@ -393,12 +485,19 @@ class PowerLawModel(_Law):
         self.set_param_hint("tau", min=_TINY)
         self.set_param_hint("p", min=1e-4, max=50.0)
 
+    @staticmethod
+    def separable():
+        """The law as a :class:`~granlog.fit.core.Separable` (rho_inf, A linear)."""
+        return Separable(nonlinear=("tau", "p"), linear=("rho_inf", "A"),
+                         terms=power_law_terms)
+
     def guess(self, data, t=None, **kwargs):
         """Scan ``(tau, p)`` on a grid; ``rho_inf`` and ``A`` by least squares."""
         t, y = _finite(self._x(t, kwargs), data)
         grid = list(itertools.product(_time_grid(t, 30), np.logspace(-2, 1, 25)))
         q, coef = _varpro(
-            y, grid, lambda tau, p: np.column_stack([np.ones_like(t), -(1 + t / tau) ** -p]),
+            y, grid, lambda tau, p: _columns(tau.size, np.ones_like(t),
+                                             -(1 + t / tau[:, None]) ** -p[:, None]),
             ok=_physical,
         )
         if q is None:
@@ -419,6 +518,12 @@ class StretchedExponentialModel(_Law):
         self.set_param_hint("tau", min=_TINY)
         self.set_param_hint("beta", min=1e-3, max=3.0)
 
+    @staticmethod
+    def separable():
+        """The law as a :class:`~granlog.fit.core.Separable` (rho_inf, A linear)."""
+        return Separable(nonlinear=("tau", "beta"), linear=("rho_inf", "A"),
+                         terms=stretched_exponential_terms)
+
     def guess(self, data, t=None, **kwargs):
         """Scan ``(tau, beta)`` on a grid; ``rho_inf`` and ``A`` by least squares."""
         t, y = _finite(self._x(t, kwargs), data)
@@ -426,7 +531,8 @@ class StretchedExponentialModel(_Law):
         grid = list(itertools.product(_time_grid(t, 30), np.logspace(-2, np.log10(2.0), 25)))
         q, coef = _varpro(
             y, grid,
-            lambda tau, beta: np.column_stack([np.ones_like(t), -np.exp(-((tp / tau) ** beta))]),
+            lambda tau, beta: _columns(tau.size, np.ones_like(t),
+                                       -np.exp(-((tp / tau[:, None]) ** beta[:, None]))),
             ok=_physical,
         )
         if q is None:
@@ -594,8 +700,8 @@ class StepProfileModel(_Law):
         lz = np.log(np.maximum(zi, 1.0))
         q, coef = _varpro(
             yi, [(beta,) for beta in np.linspace(0.2, 4.0, 39)],
-            lambda beta: np.column_stack([np.ones_like(zi), -(lz**beta)]),
-            ok=lambda cf: cf[0] <= 1.0 and cf[1] >= 0.0,
+            lambda beta: _columns(beta.size, np.ones_like(zi), -(lz ** beta[:, None])),
+            ok=lambda cf: (cf[0] <= 1.0) & (cf[1] >= 0.0),
         )
         if q is None:
             rho_1, s_, beta = (float(np.max(yi)) if yi.size else 0.5), 1e-6, 1.0
