@@ -36,9 +36,10 @@ import math
 import numpy as np
 import xarray as xr
 
-from .core import fit_along
+from .core import fit_along, refine_separable
 from .laws import (
     EXTRA_PARAMETERS,
+    KNIGHT_SEPARABLE,
     RESTARTS,
     AsymptoticModel,
     ImplicitAsymptoticModel,
@@ -72,8 +73,15 @@ class RestartedKnightModel(RestartsMixin, KnightModel):
     """Eq. (1) with the same restarts as its rivals (:class:`~granlog.fit.laws.RestartsMixin`).
 
     :func:`granlog.fit_knight` makes one fit from the guess; the comparison gives every
-    law the same optimiser, restarts included, so that no law loses by its optimiser.
+    law the same optimiser, restarts included, so that no law loses by its optimiser:
+    like the rivals that are linear in some parameters, Eq. (1) is first solved by
+    variable projection (:meth:`separable`, :func:`granlog.fit.core.refine_separable`).
     """
+
+    @staticmethod
+    def separable():
+        """Eq. (1) as a :class:`~granlog.fit.core.Separable` (rho_inf, delta_rho_inf linear)."""
+        return KNIGHT_SEPARABLE
 
 
 def _model(name, *, gamma=None, free_gamma=False, threshold=1e-6, restarts=RESTARTS):
@@ -161,8 +169,14 @@ def _gamma_of(ds, y):
 
 
 def _fit(y, name, *, dim, mask, gamma, free_gamma, threshold, restarts, fit_kws, errors):
-    """fit_along for one law; Eq. (30) once per distinct gamma of a sweep."""
-    kw = {"dim": dim, "mask": mask, "fit_kws": fit_kws, "errors": errors}
+    """fit_along for one law; Eq. (30) once per distinct gamma of a sweep.
+
+    Laws with a separable form (``separable()``: Eq. (1) and the rivals with a final
+    density) start lmfit from the variable-projection solution
+    (:func:`~granlog.fit.core.refine_separable`); the others from their guess.
+    """
+    kw = {"dim": dim, "mask": mask, "fit_kws": fit_kws, "errors": errors,
+          "refine": refine_separable, "endpoint": True}
     if name not in GAMMA_LAWS or not isinstance(gamma, xr.DataArray):
         model = _model(name, gamma=gamma, free_gamma=free_gamma, threshold=threshold,
                        restarts=restarts)
@@ -410,14 +424,14 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
         raise ValueError(f"the dataset has no variable {variable!r} to fit{hint}")
     y = ds[variable]
     if kind == "relaxation":
-        res, wattrs, ctx = _compare_relaxation(ds, y, laws, window, asymptotic_gamma,
-                                               restarts, fit_kws, errors)
+        res, wattrs = _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts,
+                                          fit_kws, errors)
     else:
-        res, wattrs, ctx = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors)
+        res, wattrs = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors)
     res = res.compute()  # one Dask graph: every law, window and chunk in parallel
     res = _criteria(res)
     res = _verdict(res, ensemble_dim)
-    res = _endpoints(res, ctx)
+    res = _endpoints(res)
     attrs = {
         "granlog_kind": "compare",
         "granlog_version": __version__,
@@ -460,11 +474,10 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
         free = True
     else:
         gamma, free = float(asymptotic_gamma), False
-    per_window, masks = [], []
+    per_window = []
     for w in wins:
         keep = (time >= w["t_min"]) & (time <= w["t_max"])
         mask = ds["time"].copy(data=keep)
-        masks.append(keep)
         fits, nvary = [], {}
         for name in laws:
             f, nv = _fit(y, name, dim="time", mask=mask, gamma=gamma, free_gamma=free,
@@ -512,8 +525,6 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
             res["rms_theory"].attrs.update(
                 long_name="residual RMS of Eq. (30) (asymptotic) and Eq. (28) (implicit) "
                           "with the theory's c and d, no fit", units="1")
-    ctx = {"dim": "time", "y": y, "masks": masks, "gamma": gamma, "free": free,
-           "threshold": None, "restarts": restarts, "fit_kws": fit_kws}
     wattrs = {
         "fit_windows": "; ".join(
             f"{w['label']}: {w['t_min']:g} <= t <= {w['t_max']:g}" for w in wins),
@@ -522,7 +533,7 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
                              else f"fixed at {gamma:g}"),
         "time_axis": "time since the origin (origin = gap: the paper's t = 0)",
     }
-    return res, wattrs, ctx
+    return res, wattrs
 
 
 def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
@@ -552,48 +563,20 @@ def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
                      "law's interface b is fitted (continuous: the site above floor(b) "
                      "holds the fraction b - floor(b))",
     }
-    ctx = {"dim": "z", "y": yy, "masks": None, "gamma": None, "free": False,
-           "threshold": thr, "restarts": restarts, "fit_kws": fit_kws}
-    return res, wattrs, ctx
+    return res, wattrs
 
 
-def _endpoints(res, ctx):
+def _endpoints(res):
     """``endpoint``: where the optimiser stopped, for every fit that ran.
 
-    Equal to ``value`` for successful fits; flagged fits with a finite chi-square
-    (whose ``value`` is NaN by the data contract) are fitted again, with the same model,
-    guess and restarts, to recover their end point (the point their AIC belongs to).
+    Equal to ``value`` for successful fits; for flagged fits with a finite chi-square
+    (whose ``value`` is NaN by the data contract) the parameters lmfit ended on (the
+    point their AIC belongs to), recorded by the fits themselves; NaN otherwise.
     """
-    ep = res["value"].copy()
-    flagged = (~res["success"]) & np.isfinite(res["chisqr"])
-    y, dim = ctx["y"], ctx["dim"]
-    params = list(res["param"].values)
-    for pos in np.argwhere(flagged.values):
-        at = dict(zip(flagged.dims, (int(i) for i in pos), strict=True))
-        name = str(res["law"].values[at["law"]])
-        ysl = y.isel({d: at[d] for d in y.dims if d in at})
-        keep = np.ones(ysl.sizes[dim], dtype=bool)
-        if ctx["masks"] is not None:
-            keep = ctx["masks"][at["window"]]
-        gamma = ctx["gamma"]
-        if isinstance(gamma, xr.DataArray):
-            gamma = float(gamma.isel({d: at[d] for d in gamma.dims if d in at}))
-        model = _model(name, gamma=gamma, free_gamma=ctx["free"],
-                       threshold=ctx["threshold"] or 1e-6, restarts=ctx["restarts"])
-        xv = np.asarray(ysl[dim].values, dtype=float)[keep]
-        yv = np.asarray(ysl.values, dtype=float)[keep]
-        xname = model.independent_vars[0]
-        try:
-            p0 = model.guess(yv, **{xname: xv})
-            r = model.fit(yv, p0, **{xname: xv}, **(ctx["fit_kws"] or {}))
-        except Exception:  # noqa: BLE001 (no end point: stays NaN)
-            continue
-        idx = {d: at[d] for d in ep.dims if d in at}
-        for pname in model.param_names:
-            ep[{**idx, "param": params.index(pname)}] = r.params[pname].value
-    res["endpoint"] = ep
-    res["endpoint"].attrs["long_name"] = ("parameters where the optimiser stopped (= value "
-                                          "when success; also for flagged fits)")
+    ran = np.isfinite(res["chisqr"])
+    res["endpoint"] = res["endpoint"].where(ran, res["value"])
+    res["endpoint"].attrs = {"long_name": "parameters where the optimiser stopped (= value "
+                                          "when success; also for flagged fits)"}
     return res
 
 
