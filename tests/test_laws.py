@@ -13,9 +13,10 @@ import pytest
 import xarray as xr
 
 import granlog
+import granlog.fit.compare
 from granlog.fit import FitError
 from granlog.fit.compare import compare_windows, law_curve
-from granlog.fit.core import fit_slice
+from granlog.fit.core import STATS, fit_slice, refine_separable, solve_separable
 from granlog.fit.laws import (
     AsymptoticModel,
     FermiDiracModel,
@@ -322,3 +323,138 @@ def test_paper_setting_knight_wins_every_window():
     res = granlog.compare_laws(ds)
     assert list(res["best_aic"].sel(seed=0).values) == ["knight"] * 4, res.attrs["verdict_aic"]
     assert (res["margin_aic"] > 50).all()
+
+
+# ------------------------------------------------- variable projection (issue 18)
+SEPARABLE = {
+    "knight": (lambda: granlog.fit.compare.RestartedKnightModel(nan_policy="omit"),
+               dict(G=0.23, tau=806.0)),
+    "two_exp": (TwoExponentialsModel, dict(tau1=50.0, tau2=2e4)),
+    "power": (PowerLawModel, dict(tau=300.0, p=0.4)),
+    "stretched": (StretchedExponentialModel, dict(tau=5e3, beta=0.35)),
+}
+
+
+@pytest.mark.parametrize("law", list(SEPARABLE))
+def test_separable_form_is_the_law_and_its_derivatives_are_right(law):
+    factory, theta = SEPARABLE[law]
+    model = factory()
+    sep = model.separable()
+    truth = RELAX[law][1]
+    f0, df0, Phi, dPhi = sep.terms(T, *[theta[n] for n in sep.nonlinear])
+    c = np.array([truth[n] for n in sep.linear])
+    np.testing.assert_allclose(Phi @ c + (0.0 if f0 is None else f0), _relax_curve(law, T),
+                               rtol=1e-13, atol=1e-15)
+    for k, name in enumerate(sep.nonlinear):  # central differences, relative step 1e-6
+        h = 1e-6 * theta[name]
+        up = dict(theta, **{name: theta[name] + h})
+        dn = dict(theta, **{name: theta[name] - h})
+        num = (sep.terms(T, *[up[n] for n in sep.nonlinear])[2]
+               - sep.terms(T, *[dn[n] for n in sep.nonlinear])[2]) / (2 * h)
+        np.testing.assert_allclose(dPhi[:, :, k], num, rtol=1e-6,
+                                   atol=1e-9 * np.abs(num).max())
+
+
+@pytest.mark.parametrize("law", list(SEPARABLE))
+def test_refined_fit_equals_the_plain_lmfit_fit(law):
+    """On well-posed noisy data the projected start changes nothing but the cost."""
+    factory, _ = SEPARABLE[law]
+    rng = np.random.default_rng(17)
+    y = _relax_curve(law, T) + rng.normal(0.0, 2e-4, T.size)
+    plain = fit_slice(factory(), T, y)
+    fast = fit_slice(factory(), T, y, refine=refine_separable)
+    assert plain.success and fast.success, (plain.message, fast.message)
+    np.testing.assert_array_equal(fast.init_value, plain.init_value)  # init = the guess
+    assert np.all(np.abs(fast.value - plain.value) <= 1e-3 * plain.stderr), (
+        (fast.value - plain.value) / plain.stderr)
+    np.testing.assert_allclose(fast.stderr, plain.stderr, rtol=1e-3)
+    assert fast.stats[0] <= plain.stats[0] * (1 + 1e-8)  # chisqr
+    assert fast.stats[STATS.index("nfev")] <= plain.stats[STATS.index("nfev")]
+
+
+def test_solve_separable_keeps_bounds_and_refine_keeps_the_guess_when_it_must():
+    y = _relax_curve("power", T)
+    model = PowerLawModel()
+    sol = solve_separable(model.separable(), T, y, [1e3, 1.0], [(1e-12, np.inf), (1e-4, 50.0)])
+    assert 1 <= sol["ier"] <= 4
+    np.testing.assert_allclose(sol["theta"], [300.0, 0.4], rtol=1e-6)
+    np.testing.assert_allclose(sol["coef"], [0.95, 0.12], rtol=1e-6)
+    p0 = model.guess(y, t=T)
+    p0["p"].set(vary=False)  # a fixed parameter of the projection: no refinement
+    assert refine_separable(model, T, y, p0) is p0
+    assert refine_separable(AsymptoticModel(gamma=1.0), T, y, p0) is p0  # not separable
+
+
+def _reference_fit(model, t, y, n_starts=3, seed=0):
+    """Independent reference: scipy least_squares (trf, bounded) on all parameters.
+
+    From the guess and ``n_starts`` random log-normal perturbations of it; the best
+    sum of squares and its parameters.
+    """
+    from scipy.optimize import least_squares
+
+    p0 = model.guess(y, t=t)
+    names = [n for n in model.param_names if p0[n].vary]
+    fixed = {n: p0[n].value for n in model.param_names if not p0[n].vary}
+    lo = np.array([p0[n].min for n in names])
+    hi = np.array([p0[n].max for n in names])
+    x0 = np.array([p0[n].value for n in names])
+
+    def resid(x):
+        with np.errstate(all="ignore"):
+            r = model.func(t, **dict(zip(names, x, strict=True)), **fixed) - y
+        return np.where(np.isfinite(r), r, 1e3)
+
+    rng = np.random.default_rng(seed)
+    starts = [x0] + [np.where(x0 > 0, x0 * np.exp(rng.normal(0.0, 1.0, x0.size)),
+                              x0 + rng.normal(0.0, 0.05, x0.size)) for _ in range(n_starts)]
+    best = (np.inf, None)
+    for x in starts:
+        span = np.where(np.isfinite(hi - lo), hi - lo, np.abs(x) + 1.0)
+        x = np.clip(x, lo + 1e-9 * span, hi - 1e-9 * span)
+        s = least_squares(resid, x, bounds=(lo, hi), method="trf", x_scale="jac",
+                          ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=1000)
+        if float(s.fun @ s.fun) < best[0]:
+            best = (float(s.fun @ s.fun), dict(zip(names, s.x, strict=True)))
+    return best
+
+
+def test_compare_laws_agrees_with_an_independent_reference(small_run):
+    """Winners, verdicts and values of compare_laws against scipy least_squares fits."""
+    from granlog.fit.compare import _model
+
+    ds, _ = small_run
+    res = granlog.compare_laws(ds, window=[2, 4])
+    time = ds["time"].values
+    laws = [str(n) for n in res["law"].values]
+    for w in range(res.sizes["window"]):
+        keep = (time >= float(res["window_t_min"][w])) & (time <= float(res["window_t_max"][w]))
+        for seed in range(res.sizes["seed"]):
+            y = ds["density"].isel(seed=seed).values[keep]
+            fit = res.isel(window=w, seed=seed)
+            ref_aic = {}
+            for law in laws:
+                model = _model(law, gamma=float(ds.attrs["gamma"]))
+                rss, vals = _reference_fit(model, time[keep], y)
+                f = fit.sel(law=law)
+                chisqr = float(f["chisqr"])
+                where = (w, seed, law)
+                # at least as good as the reference (lmfit's ftol: 1.5e-8 relative)
+                assert chisqr <= rss * (1 + 1e-7), (where, chisqr, rss)
+                n, k = int(f["ndata"]), int(res["nparams"].sel(law=law))
+                ref_aic[law] = n * np.log(rss / n) + 2 * k
+                if chisqr >= rss * (1 - 1e-6) and bool(f["success"]):  # the same minimum
+                    for p, v in vals.items():
+                        got, err = float(f["value"].sel(param=p)), float(f["stderr"].sel(param=p))
+                        assert abs(got - v) <= max(0.1 * err, 1e-6 * abs(v)), (where, p, got, v)
+            # the same winner wherever the reference's margin is not negligible
+            order = sorted(ref_aic, key=ref_aic.get)
+            if ref_aic[order[1]] - ref_aic[order[0]] > 1.0:
+                assert str(fit["best_aic"].values) == order[0], (w, seed, ref_aic)
+            # AIC differences keep their sign
+            for a in laws:
+                for b in laws:
+                    d_ref = ref_aic[a] - ref_aic[b]
+                    if abs(d_ref) > 1.0:
+                        d_new = float(fit["aic"].sel(law=a) - fit["aic"].sel(law=b))
+                        assert np.sign(d_new) == np.sign(d_ref), (w, seed, a, b, d_new, d_ref)
