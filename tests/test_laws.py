@@ -458,3 +458,21 @@ def test_compare_laws_agrees_with_an_independent_reference(small_run):
                     if abs(d_ref) > 1.0:
                         d_new = float(fit["aic"].sel(law=a) - fit["aic"].sel(law=b))
                         assert np.sign(d_new) == np.sign(d_ref), (w, seed, a, b, d_new, d_ref)
+
+
+def test_projection_off_is_plain_lmfit_with_the_same_verdict(small_run):
+    ds, _ = small_run
+    fast = granlog.compare_laws(ds, window=[4])
+    plain = granlog.compare_laws(ds, window=[4], projection=False)
+    assert "variable-projection" in fast.attrs["projection"]
+    assert "guess" in plain.attrs["projection"]
+    xr.testing.assert_equal(fast["best_aic"], plain["best_aic"])
+    xr.testing.assert_equal(fast["wins_bic"], plain["wins_bic"])
+    both = fast["success"] & plain["success"]
+    assert both.sum() >= 0.8 * both.size
+    pull = (np.abs(fast["value"] - plain["value"]) / plain["stderr"]).where(both)
+    assert float(pull.max()) < 0.1
+    # the laws without a separable form take the same path: bitwise the same fits
+    for law in ("asymptotic", "implicit"):
+        xr.testing.assert_identical(fast["value"].sel(law=law), plain["value"].sel(law=law))
+    assert (fast["nfev"] <= plain["nfev"]).sel(law=["knight", "power"]).all()

@@ -168,15 +168,17 @@ def _gamma_of(ds, y):
                      "pass asymptotic_gamma='free' or a number")
 
 
-def _fit(y, name, *, dim, mask, gamma, free_gamma, threshold, restarts, fit_kws, errors):
+def _fit(y, name, *, dim, mask, gamma, free_gamma, threshold, restarts, fit_kws, errors,
+         refine=refine_separable):
     """fit_along for one law; Eq. (30) once per distinct gamma of a sweep.
 
-    Laws with a separable form (``separable()``: Eq. (1) and the rivals with a final
-    density) start lmfit from the variable-projection solution
-    (:func:`~granlog.fit.core.refine_separable`); the others from their guess.
+    With ``refine`` (default :func:`~granlog.fit.core.refine_separable`), laws with a
+    separable form (``separable()``: Eq. (1) and the rivals with a final density) start
+    lmfit from the variable-projection solution; the others, or all with ``refine =
+    None``, from their guess.
     """
     kw = {"dim": dim, "mask": mask, "fit_kws": fit_kws, "errors": errors,
-          "refine": refine_separable, "endpoint": True}
+          "refine": refine, "endpoint": True}
     if name not in GAMMA_LAWS or not isinstance(gamma, xr.DataArray):
         model = _model(name, gamma=gamma, free_gamma=free_gamma, threshold=threshold,
                        restarts=restarts)
@@ -349,7 +351,7 @@ def _theory(ds, y):
 # ------------------------------------------------------------------------- public API
 def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
                  asymptotic_gamma="run", restarts=RESTARTS, fit_kws=None, errors="coerce",
-                 ensemble_dim="seed"):
+                 ensemble_dim="seed", projection=True):
     """Fit competing laws to a run and rank them: which law describes the data best?
 
     Relaxation laws are fitted to ``density(time)`` over each fit window; profile
@@ -386,6 +388,12 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
         Failed fits are data (default) or raise :class:`~granlog.fit.FitError`.
     ensemble_dim : str
         Dimension over which the verdict counts wins (default ``seed``).
+    projection : bool
+        Start the fits of the laws that are linear in some parameters (Eq. (1) and
+        the rivals with a final density) from their variable-projection solution
+        (:func:`granlog.fit.core.refine_separable`; default), or from their guess alone
+        (``False``: lmfit only, as granlog 0.1 did; slower, same criteria). See
+        docs/fitting.md.
 
     Returns
     -------
@@ -423,11 +431,12 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
         hint = " (run the scene with profiles = true)" if variable == "rho" else ""
         raise ValueError(f"the dataset has no variable {variable!r} to fit{hint}")
     y = ds[variable]
+    refine = refine_separable if projection else None
     if kind == "relaxation":
         res, wattrs = _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts,
-                                          fit_kws, errors)
+                                          fit_kws, errors, refine)
     else:
-        res, wattrs = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors)
+        res, wattrs = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors, refine)
     res = res.compute()  # one Dask graph: every law, window and chunk in parallel
     res = _criteria(res)
     res = _verdict(res, ensemble_dim)
@@ -441,6 +450,8 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
         "criteria": "AIC = n ln(RSS/n) + 2k, BIC = n ln(RSS/n) + k ln n; unweighted "
                     "least squares (lmfit leastsq with restarts); fits with finite RSS are "
                     "ranked, flagged ones included (see message)",
+        "projection": ("separable laws started from their variable-projection solution"
+                       if projection else "every law started from its guess"),
         "ensemble_dim": ensemble_dim,
         "Conventions": "CF-1.8",
     }
@@ -461,7 +472,8 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
     return res
 
 
-def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws, errors):
+def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws, errors,
+                        refine):
     if "time" not in y.dims:
         raise ValueError(f"variable {y.name!r} has no 'time' dimension (dims {y.dims})")
     time = ds["time"].values.astype(float)
@@ -481,7 +493,8 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
         fits, nvary = [], {}
         for name in laws:
             f, nv = _fit(y, name, dim="time", mask=mask, gamma=gamma, free_gamma=free,
-                         threshold=None, restarts=restarts, fit_kws=fit_kws, errors=errors)
+                         threshold=None, restarts=restarts, fit_kws=fit_kws, errors=errors,
+                         refine=refine)
             fits.append(f)
             nvary[name] = nv
         st = _stack_laws(fits, laws, nvary)
@@ -536,7 +549,7 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
     return res, wattrs
 
 
-def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
+def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors, refine):
     from .profile import select_times
 
     if "z" not in y.dims:
@@ -550,7 +563,8 @@ def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
     fits, nvary = [], {}
     for name in laws:
         f, nv = _fit(yy, name, dim="z", mask=mask, gamma=None, free_gamma=False,
-                     threshold=thr, restarts=restarts, fit_kws=fit_kws, errors=errors)
+                     threshold=thr, restarts=restarts, fit_kws=fit_kws, errors=errors,
+                     refine=refine)
         fits.append(f)
         nvary[name] = nv
     res = _stack_laws(fits, laws, nvary).rename({"x_first": "z_first", "x_last": "z_last"})
