@@ -19,6 +19,7 @@ BENCHMARKS = {
     "map": "benchmarks.map_throughput",
     "work-precision": "benchmarks.work_precision",
     "sweep": "benchmarks.scaling",
+    "fits": "benchmarks.fits",
 }
 
 
