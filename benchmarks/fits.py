@@ -186,9 +186,10 @@ def _processes(quick, workdir):
     n_seeds, chunk, repeats = PROCESSES["quick" if quick else "full"]
     path = synthetic_archive(Path(workdir) / f"synthetic{n_seeds}.nc", n_seeds)
     kw = {"threads_per_worker": 1, "processes": True, "dashboard_address": None}
-    warnings.filterwarnings("ignore", message="Port .* is already in use")  # two clusters
-    with LocalCluster(n_workers=1, **kw) as c1, Client(c1) as one, \
-            LocalCluster(n_workers=2, **kw) as c2, Client(c2) as two:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Port .* is already in use")  # 2 clusters
+        c1, c2 = LocalCluster(n_workers=1, **kw), LocalCluster(n_workers=2, **kw)
+    with c1, c2, Client(c1) as one, Client(c2) as two:
         pids = {1: list(one.run(_warm).values()), 2: list(two.run(_warm).values())}
         clients = {1: one, 2: two}
         runs = {1: [], 2: []}
