@@ -193,6 +193,7 @@ def _processes(quick, workdir):
         pids = {1: list(one.run(_warm).values()), 2: list(two.run(_warm).values())}
         clients = {1: one, 2: two}
         runs = {1: [], 2: []}
+        threads = []
         reference = None
         for _ in range(repeats):
             for n in (1, 2):
@@ -200,17 +201,34 @@ def _processes(quick, workdir):
                 fits = r.pop("fits")
                 if reference is None:
                     reference = fits
-                elif not fits["value"].equals(reference["value"]):
+                elif not fits.equals(reference):
                     raise RuntimeError("fits on 1 and 2 workers differ")
                 runs[n].append(r)
+            threads.append(_threaded_fit(path, chunk, n_seeds, reference))
         small = _timed_fit(two, pids[2], path, chunk, n_seeds // 4)
         small.pop("fits")
     best = {n: min(runs[n], key=lambda r: r["wall_s"]) for n in runs}
     return {"seeds": n_seeds, "times": 100, "chunk": chunk, "repeats": repeats,
-            "runs": runs, "best": best, "quarter": small,
+            "runs": runs, "best": best, "quarter": small, "threads_wall_s": threads,
             "speedup": best[1]["wall_s"] / best[2]["wall_s"],
+            "speedup_threads": best[1]["wall_s"] / min(threads),
             "ms_per_seed": {n: 1e3 * best[n]["wall_s"] / n_seeds for n in best},
-            "identical_on_1_and_2_workers": True}
+            "identical_on_1_and_2_workers_and_threads": True}
+
+
+def _threaded_fit(path, chunk, n_seeds, reference):
+    """Wall time of the same fits on Dask's threaded scheduler, 2 threads, in this process."""
+    import granlog
+
+    ds = granlog.open_archive(path, chunks={"seed": chunk}).isel(seed=slice(0, n_seeds))
+    lazy = granlog.fit_knight(ds)
+    t0 = time.perf_counter()
+    fits = lazy.compute(scheduler="threads", num_workers=2)
+    wall = time.perf_counter() - t0
+    ds.close()
+    if not fits.equals(reference):
+        raise RuntimeError("fits on threads and on workers differ")
+    return wall
 
 
 # ----------------------------------------------------------------------- output
@@ -296,9 +314,12 @@ def _markdown(res):
         f"{'met' if pr['speedup'] >= 1.8 else 'NOT met'}); best of {pr['repeats']} "
         "alternated runs. Concurrency = time inside the tasks / wall: when the speed-up "
         "falls short of it, the tasks themselves ran slower two at a time (cores shared "
-        "with other processes). The fits are identical on 1 and 2 workers. The workers' "
-        "memory does not grow with the archive (last row: a quarter of the seeds, same "
-        "chunks): each task holds one chunk and its fits.",
+        "with other processes). The workers' memory does not grow with the archive (last "
+        "row: a quarter of the seeds, same chunks): each task holds one chunk and its "
+        f"fits. Dask's threaded scheduler, 2 threads in one process: "
+        f"{min(pr['threads_wall_s']):.2f} s, speed-up {pr['speedup_threads']:.2f} over 1 "
+        "worker (lmfit holds the GIL). The fits are the same on 1 and 2 workers and on "
+        "threads.",
         "",
     ])
 

@@ -35,3 +35,22 @@ def test_fits_benchmark_quick_writes_its_files(tmp_path):
     assert back["processes"]["chunk"] == procs["chunk"]
     md = (tmp_path / "fits.md").read_text()
     assert "| `compare_laws` |" in md and "Speed-up 1 -> 2 workers" in md
+
+
+def test_fit_knight_on_worker_processes_is_the_eager_fit(tmp_path):
+    """Chunks of an archive fitted on 2 processes: the Model pickles, the numbers match."""
+    import xarray as xr
+
+    import granlog
+    from benchmarks.fits import synthetic_archive
+
+    path = synthetic_archive(tmp_path / "synth.nc", 24, n_times=40)
+    eager = granlog.fit_knight(granlog.open_archive(path))
+    ds = granlog.open_archive(path, chunks={"seed": 8})
+    lazy = granlog.fit_knight(ds)
+    assert lazy["value"].chunks is not None
+    fits = lazy.compute(scheduler="processes", num_workers=2)
+    ds.close()
+    fits.attrs["history"] = eager.attrs["history"]
+    xr.testing.assert_identical(eager, fits)
+    assert bool(eager["success"].all())
