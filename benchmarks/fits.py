@@ -111,7 +111,8 @@ def _fit_costs(ds, repeats):
     same = bool((plain["best_aic"] == res["best_aic"]).all()
                 and (plain["best_bic"] == res["best_bic"]).all())
     return {
-        "seeds": n_seeds, "fits": n_fits, "repeats": repeats,
+        "seeds": n_seeds, "times": ds.sizes["time"], "L": ds.sizes["z"], "fits": n_fits,
+        "repeats": repeats,
         "fit_knight_s": knight, "compare_s": compare, "compare_plain_s": t_plain,
         "fit_knight_ms_per_seed": 1e3 * per_seed,
         "compare_ms_per_fit": 1e3 * per_fit,
@@ -260,7 +261,7 @@ def _plot(res, path):
 def _markdown(res):
     fc, pr = res["costs"], res["processes"]
     m = res["machine"]
-    L, seeds, t_max, n_times = RUN["quick" if res["quick"] else "full"]
+    t_max = RUN["quick" if res["quick"] else "full"][2]
     mib = 2**20
     b1, b2, q = pr["best"][1], pr["best"][2], pr["quarter"]
     return "\n".join([
@@ -274,8 +275,8 @@ def _markdown(res):
         f"{', '.join(f'{v:.2f}' for v in m['load_end'])} (shared: wall times are noisy; "
         "every figure is the best of its repeats).",
         "",
-        f"## Cost per fit: a run of {seeds} seeds, L = {L}, t_max = {t_max:g}, "
-        f"{n_times} log-spaced output times",
+        f"## Cost per fit: a run of {fc['seeds']} seeds, L = {fc['L']}, t_max = {t_max:g}, "
+        f"{fc['times']} distinct log-spaced output times (origin at gap 0.8)",
         "",
         "| what | wall (ms) | per | x fit_knight per seed |",
         "|---|---:|---|---:|",
