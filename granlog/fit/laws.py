@@ -302,13 +302,18 @@ def _time_grid(t, n=36):
     return np.logspace(np.log10(pos.min()) - 1.0, np.log10(pos.max()) + 1.0, n)
 
 
+#: Grid points solved at once by :func:`_varpro` (bounds its memory: 8 bytes x n x m each).
+_VARPRO_BATCH_ELEMENTS = 2_000_000
+
+
 def _varpro(y, grid, basis, ok=None):
     """Best grid point of a variable-projection scan.
 
     For each tuple ``q`` of nonlinear parameters in ``grid``, the linear ones come from
     least squares on the design matrix of ``q``. ``basis`` is vectorised: called with one
     array per nonlinear parameter (shape (g,)), it returns the g stacked design matrices
-    (g, n, m), solved all at once by QR (rank-deficient ones, rare, one by one with
+    (g, n, m), solved together by QR, in batches of at most ``_VARPRO_BATCH_ELEMENTS``
+    matrix elements (rank-deficient ones, rare, one by one with
     :func:`numpy.linalg.lstsq`). ``ok(coef)`` rejects unphysical solutions (``coef`` of
     shape (m, g), result of shape (g,)). Returns ``(q, coef)`` of the smallest residual
     (the first such grid point), or ``(None, None)``.
@@ -317,6 +322,22 @@ def _varpro(y, grid, basis, ok=None):
     if not grid:
         return None, None
     cols = [np.array([q[k] for q in grid], dtype=float) for k in range(len(grid[0]))]
+    probe = np.asarray(basis(*[c[:1] for c in cols]))
+    step = max(1, _VARPRO_BATCH_ELEMENTS // max(1, probe[0].size))
+    rss, coefs = [], []
+    for lo in range(0, len(grid), step):
+        r, coef = _varpro_batch(y, [c[lo:lo + step] for c in cols], basis, ok)
+        rss.append(r)
+        coefs.append(coef)
+    r, coef = np.concatenate(rss), np.concatenate(coefs)
+    if not np.isfinite(r).any():
+        return None, None
+    k = int(np.argmin(r))
+    return grid[k], coef[k]
+
+
+def _varpro_batch(y, cols, basis, ok):
+    """Residuals (inf where rejected) and coefficients of a batch of grid points."""
     with np.errstate(all="ignore"):
         M = np.asarray(basis(*cols), dtype=float)
     finite = np.all(np.isfinite(M), axis=(1, 2))
@@ -334,10 +355,7 @@ def _varpro(y, grid, basis, ok=None):
     good = finite & np.isfinite(r)
     if ok is not None:
         good &= np.asarray(ok(coef.T), dtype=bool)
-    if not good.any():
-        return None, None
-    k = int(np.argmin(np.where(good, r, np.inf)))
-    return grid[k], coef[k]
+    return np.where(good, r, np.inf), coef
 
 
 def _columns(n_grid, *cols):
