@@ -23,6 +23,7 @@ BENCHMARKS = {
     "work-precision": ".work_precision",
     "sweep": ".scaling",
     "startup": ".startup",
+    "fits": ".fits",
 }
 
 

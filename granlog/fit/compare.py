@@ -36,9 +36,11 @@ import math
 import numpy as np
 import xarray as xr
 
-from .core import fit_along
+from ..errors import SceneError
+from .core import fit_along, refine_separable
 from .laws import (
     EXTRA_PARAMETERS,
+    KNIGHT_SEPARABLE,
     RESTARTS,
     AsymptoticModel,
     ImplicitAsymptoticModel,
@@ -72,8 +74,15 @@ class RestartedKnightModel(RestartsMixin, KnightModel):
     """Eq. (1) with the same restarts as its rivals (:class:`~granlog.fit.laws.RestartsMixin`).
 
     :func:`granlog.fit_knight` makes one fit from the guess; the comparison gives every
-    law the same optimiser, restarts included, so that no law loses by its optimiser.
+    law the same optimiser, restarts included, so that no law loses by its optimiser:
+    like the rivals that are linear in some parameters, Eq. (1) is first solved by
+    variable projection (:meth:`separable`, :func:`granlog.fit.core.refine_separable`).
     """
+
+    @staticmethod
+    def separable():
+        """Eq. (1) as a :class:`~granlog.fit.core.Separable` (rho_inf, delta_rho_inf linear)."""
+        return KNIGHT_SEPARABLE
 
 
 def _model(name, *, gamma=None, free_gamma=False, threshold=1e-6, restarts=RESTARTS):
@@ -130,19 +139,19 @@ def compare_windows(time, window=None):
         if isinstance(w, int | float | np.integer | np.floating):
             k = float(w)
             if not k > 0:
-                raise ValueError(f"window = {w!r}: a number of decades must be > 0")
+                raise SceneError(f"window = {w!r}: a number of decades must be > 0")
             lo, hi = t_end * 10.0 ** (-k), t_end
             label = f"last {k:g} decade{'s' if k != 1 else ''}"
         else:
             try:
                 lo, hi = w
             except (TypeError, ValueError):
-                raise ValueError(f"window = {w!r}: expected a number of decades or "
+                raise SceneError(f"window = {w!r}: expected a number of decades or "
                                  "(t_min, t_max)") from None
             lo = -np.inf if lo is None else float(lo)
             hi = np.inf if hi is None else float(hi)
             if not lo < hi:
-                raise ValueError(f"window = {w!r}: need t_min < t_max")
+                raise SceneError(f"window = {w!r}: need t_min < t_max")
             label = f"t in [{lo:g}, {hi:g}]"
         dec = math.log10(min(hi, t_end) / lo) if lo > 0 else float("nan")
         out.append({"label": label, "t_min": lo, "t_max": hi, "decades": dec})
@@ -156,13 +165,21 @@ def _gamma_of(ds, y):
         return y["gamma"]
     if "gamma" in ds.attrs:
         return float(ds.attrs["gamma"])
-    raise ValueError("the dataset records no gamma (attribute or coordinate) for Eq. (30); "
+    raise SceneError("the dataset records no gamma (attribute or coordinate) for Eq. (30); "
                      "pass asymptotic_gamma='free' or a number")
 
 
-def _fit(y, name, *, dim, mask, gamma, free_gamma, threshold, restarts, fit_kws, errors):
-    """fit_along for one law; Eq. (30) once per distinct gamma of a sweep."""
-    kw = {"dim": dim, "mask": mask, "fit_kws": fit_kws, "errors": errors}
+def _fit(y, name, *, dim, mask, gamma, free_gamma, threshold, restarts, fit_kws, errors,
+         refine=refine_separable):
+    """fit_along for one law; Eq. (30) once per distinct gamma of a sweep.
+
+    With ``refine`` (default :func:`~granlog.fit.core.refine_separable`), laws with a
+    separable form (``separable()``: Eq. (1) and the rivals with a final density) start
+    lmfit from the variable-projection solution; the others, or all with ``refine =
+    None``, from their guess.
+    """
+    kw = {"dim": dim, "mask": mask, "fit_kws": fit_kws, "errors": errors,
+          "refine": refine, "endpoint": True}
     if name not in GAMMA_LAWS or not isinstance(gamma, xr.DataArray):
         model = _model(name, gamma=gamma, free_gamma=free_gamma, threshold=threshold,
                        restarts=restarts)
@@ -335,7 +352,7 @@ def _theory(ds, y):
 # ------------------------------------------------------------------------- public API
 def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
                  asymptotic_gamma="run", restarts=RESTARTS, fit_kws=None, errors="coerce",
-                 ensemble_dim="seed"):
+                 ensemble_dim="seed", projection=True):
     """Fit competing laws to a run and rank them: which law describes the data best?
 
     Relaxation laws are fitted to ``density(time)`` over each fit window; profile
@@ -372,6 +389,12 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
         Failed fits are data (default) or raise :class:`~granlog.fit.FitError`.
     ensemble_dim : str
         Dimension over which the verdict counts wins (default ``seed``).
+    projection : bool
+        Start the fits of the laws that are linear in some parameters (Eq. (1) and
+        the rivals with a final density) from their variable-projection solution
+        (:func:`granlog.fit.core.refine_separable`; default), or from their guess alone
+        (``False``: lmfit only, as granlog 0.1 did; slower, same criteria). See
+        docs/fitting.md.
 
     Returns
     -------
@@ -396,28 +419,29 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
     laws = list(RELAXATION_LAWS if laws is None else ([laws] if isinstance(laws, str)
                                                        else laws))
     if not laws:
-        raise ValueError("laws: give at least one law")
+        raise SceneError("laws: give at least one law")
     kinds = {get_law(n).kind for n in laws}
     if len(kinds) > 1:
-        raise ValueError(f"laws {laws}: mix relaxation and profile laws; compare one kind "
+        raise SceneError(f"laws {laws}: mix relaxation and profile laws; compare one kind "
                          "per call")
     kind = kinds.pop()
     if errors not in ("coerce", "raise"):
-        raise ValueError(f"errors = {errors!r}: allowed 'coerce' or 'raise'")
+        raise SceneError(f"errors = {errors!r}: allowed 'coerce' or 'raise'")
     variable = variable or get_law(laws[0]).variable
     if variable not in ds:
         hint = " (run the scene with profiles = true)" if variable == "rho" else ""
-        raise ValueError(f"the dataset has no variable {variable!r} to fit{hint}")
+        raise SceneError(f"the dataset has no variable {variable!r} to fit{hint}")
     y = ds[variable]
+    refine = refine_separable if projection else None
     if kind == "relaxation":
-        res, wattrs, ctx = _compare_relaxation(ds, y, laws, window, asymptotic_gamma,
-                                               restarts, fit_kws, errors)
+        res, wattrs = _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts,
+                                          fit_kws, errors, refine)
     else:
-        res, wattrs, ctx = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors)
+        res, wattrs = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors, refine)
     res = res.compute()  # one Dask graph: every law, window and chunk in parallel
     res = _criteria(res)
     res = _verdict(res, ensemble_dim)
-    res = _endpoints(res, ctx)
+    res = _endpoints(res)
     attrs = {
         "granlog_kind": "compare",
         "granlog_version": __version__,
@@ -427,6 +451,8 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
         "criteria": "AIC = n ln(RSS/n) + 2k, BIC = n ln(RSS/n) + k ln n; unweighted "
                     "least squares (lmfit leastsq with restarts); fits with finite RSS are "
                     "ranked, flagged ones included (see message)",
+        "projection": ("separable laws started from their variable-projection solution"
+                       if projection else "every law started from its guess"),
         "ensemble_dim": ensemble_dim,
         "Conventions": "CF-1.8",
     }
@@ -447,9 +473,10 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
     return res
 
 
-def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws, errors):
+def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws, errors,
+                        refine):
     if "time" not in y.dims:
-        raise ValueError(f"variable {y.name!r} has no 'time' dimension (dims {y.dims})")
+        raise SceneError(f"variable {y.name!r} has no 'time' dimension (dims {y.dims})")
     time = ds["time"].values.astype(float)
     wins = compare_windows(time, window)
     needs = any(n in GAMMA_LAWS for n in laws)
@@ -460,15 +487,15 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
         free = True
     else:
         gamma, free = float(asymptotic_gamma), False
-    per_window, masks = [], []
+    per_window = []
     for w in wins:
         keep = (time >= w["t_min"]) & (time <= w["t_max"])
         mask = ds["time"].copy(data=keep)
-        masks.append(keep)
         fits, nvary = [], {}
         for name in laws:
             f, nv = _fit(y, name, dim="time", mask=mask, gamma=gamma, free_gamma=free,
-                         threshold=None, restarts=restarts, fit_kws=fit_kws, errors=errors)
+                         threshold=None, restarts=restarts, fit_kws=fit_kws, errors=errors,
+                         refine=refine)
             fits.append(f)
             nvary[name] = nv
         st = _stack_laws(fits, laws, nvary)
@@ -512,8 +539,6 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
             res["rms_theory"].attrs.update(
                 long_name="residual RMS of Eq. (30) (asymptotic) and Eq. (28) (implicit) "
                           "with the theory's c and d, no fit", units="1")
-    ctx = {"dim": "time", "y": y, "masks": masks, "gamma": gamma, "free": free,
-           "threshold": None, "restarts": restarts, "fit_kws": fit_kws}
     wattrs = {
         "fit_windows": "; ".join(
             f"{w['label']}: {w['t_min']:g} <= t <= {w['t_max']:g}" for w in wins),
@@ -522,14 +547,14 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
                              else f"fixed at {gamma:g}"),
         "time_axis": "time since the origin (origin = gap: the paper's t = 0)",
     }
-    return res, wattrs, ctx
+    return res, wattrs
 
 
-def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
+def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors, refine):
     from .profile import select_times
 
     if "z" not in y.dims:
-        raise ValueError(f"variable {y.name!r} has no 'z' dimension (dims {y.dims})")
+        raise SceneError(f"variable {y.name!r} has no 'z' dimension (dims {y.dims})")
     if times is None:
         times = [float(ds["time"].values[-1])]
     sub = select_times(ds, times)
@@ -539,7 +564,8 @@ def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
     fits, nvary = [], {}
     for name in laws:
         f, nv = _fit(yy, name, dim="z", mask=mask, gamma=None, free_gamma=False,
-                     threshold=thr, restarts=restarts, fit_kws=fit_kws, errors=errors)
+                     threshold=thr, restarts=restarts, fit_kws=fit_kws, errors=errors,
+                     refine=refine)
         fits.append(f)
         nvary[name] = nv
     res = _stack_laws(fits, laws, nvary).rename({"x_first": "z_first", "x_last": "z_last"})
@@ -552,48 +578,20 @@ def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors):
                      "law's interface b is fitted (continuous: the site above floor(b) "
                      "holds the fraction b - floor(b))",
     }
-    ctx = {"dim": "z", "y": yy, "masks": None, "gamma": None, "free": False,
-           "threshold": thr, "restarts": restarts, "fit_kws": fit_kws}
-    return res, wattrs, ctx
+    return res, wattrs
 
 
-def _endpoints(res, ctx):
+def _endpoints(res):
     """``endpoint``: where the optimiser stopped, for every fit that ran.
 
-    Equal to ``value`` for successful fits; flagged fits with a finite chi-square
-    (whose ``value`` is NaN by the data contract) are fitted again, with the same model,
-    guess and restarts, to recover their end point (the point their AIC belongs to).
+    Equal to ``value`` for successful fits; for flagged fits with a finite chi-square
+    (whose ``value`` is NaN by the data contract) the parameters lmfit ended on (the
+    point their AIC belongs to), recorded by the fits themselves; NaN otherwise.
     """
-    ep = res["value"].copy()
-    flagged = (~res["success"]) & np.isfinite(res["chisqr"])
-    y, dim = ctx["y"], ctx["dim"]
-    params = list(res["param"].values)
-    for pos in np.argwhere(flagged.values):
-        at = dict(zip(flagged.dims, (int(i) for i in pos), strict=True))
-        name = str(res["law"].values[at["law"]])
-        ysl = y.isel({d: at[d] for d in y.dims if d in at})
-        keep = np.ones(ysl.sizes[dim], dtype=bool)
-        if ctx["masks"] is not None:
-            keep = ctx["masks"][at["window"]]
-        gamma = ctx["gamma"]
-        if isinstance(gamma, xr.DataArray):
-            gamma = float(gamma.isel({d: at[d] for d in gamma.dims if d in at}))
-        model = _model(name, gamma=gamma, free_gamma=ctx["free"],
-                       threshold=ctx["threshold"] or 1e-6, restarts=ctx["restarts"])
-        xv = np.asarray(ysl[dim].values, dtype=float)[keep]
-        yv = np.asarray(ysl.values, dtype=float)[keep]
-        xname = model.independent_vars[0]
-        try:
-            p0 = model.guess(yv, **{xname: xv})
-            r = model.fit(yv, p0, **{xname: xv}, **(ctx["fit_kws"] or {}))
-        except Exception:  # noqa: BLE001 (no end point: stays NaN)
-            continue
-        idx = {d: at[d] for d in ep.dims if d in at}
-        for pname in model.param_names:
-            ep[{**idx, "param": params.index(pname)}] = r.params[pname].value
-    res["endpoint"] = ep
-    res["endpoint"].attrs["long_name"] = ("parameters where the optimiser stopped (= value "
-                                          "when success; also for flagged fits)")
+    ran = np.isfinite(res["chisqr"])
+    res["endpoint"] = res["endpoint"].where(ran, res["value"])
+    res["endpoint"].attrs = {"long_name": "parameters where the optimiser stopped (= value "
+                                          "when success; also for flagged fits)"}
     return res
 
 

@@ -22,6 +22,8 @@ import numpy as np
 from lmfit import Model
 from lmfit.models import COMMON_INIT_DOC, update_param_vals
 
+from ..errors import SceneError
+
 __all__ = [
     "knight",
     "profile_law",
@@ -150,7 +152,7 @@ class KnightModel(Model):
         lmfit.Parameters
         """
         if t is None:
-            raise ValueError("KnightModel.guess needs the times t")
+            raise SceneError("KnightModel.guess needs the times t")
         y = np.asarray(data, dtype=np.float64).ravel()
         t = np.asarray(t, dtype=np.float64).ravel()
         pars = self.make_params()
@@ -218,7 +220,7 @@ class ProfileModel(Model):
         lmfit.Parameters
         """
         if z is None:
-            raise ValueError("ProfileModel.guess needs the sites z")
+            raise SceneError("ProfileModel.guess needs the sites z")
         y = np.asarray(data, dtype=np.float64).ravel()
         z = np.asarray(z, dtype=np.float64).ravel()
         pars = self.make_params()
