@@ -19,7 +19,7 @@ def test_fits_benchmark_quick_writes_its_files(tmp_path):
     from granlog_benchmarks import BENCHMARKS
     from granlog_benchmarks.fits import main
 
-    assert BENCHMARKS["fits"] == "benchmarks.fits"
+    assert BENCHMARKS["fits"] == ".fits"
     res = main(tmp_path, quick=True)
     for name in ("fits.md", "fits.json", "fits.png"):
         assert (tmp_path / name).stat().st_size > 0, name
