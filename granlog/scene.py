@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 import tomli_w
 
+from . import scenes
 from ._checks import check_int
 from .errors import SceneError
 from .fields import (
@@ -539,6 +540,52 @@ class Scene:
 
     def copy(self) -> Scene:
         return dataclasses.replace(self)
+
+    # ------------------------------------------------------------------ display
+    def changed_fields(self) -> dict[str, Any]:
+        """The fields that differ from their defaults (arrays summarised by shape)."""
+        out: dict[str, Any] = {}
+        for name, value in self.to_dict().items():
+            default = FIELDS_BY_NAME[name].default
+            if _same(value, default):
+                continue
+            if isinstance(value, list) and value and isinstance(value[0], list) \
+                    or name == "initial" and not isinstance(value, str):
+                value = f"array{list(np.shape(value))}"
+            elif isinstance(value, list) and len(value) > 8:
+                value = f"[{value[0]!r}, {value[1]!r}, ..., {value[-1]!r}] ({len(value)})"
+            out[name] = value
+        return out
+
+    def __repr__(self) -> str:
+        fields_ = ", ".join(f"{k}={v!r}" if not (k == "initial" and v.startswith("array"))
+                            else f"{k}={v}" for k, v in self.changed_fields().items())
+        return f"Scene({fields_})"
+
+    def _repr_html_(self) -> str:
+        """A table of the fields that differ from the defaults (Jupyter)."""
+        import html
+
+        rows = "".join(
+            f"<tr><td><code>{html.escape(k)}</code></td><td>{html.escape(str(v))}</td>"
+            f"<td>{html.escape(FIELDS_BY_NAME[k].doc)}</td></tr>"
+            for k, v in self.changed_fields().items())
+        if not rows:
+            rows = "<tr><td colspan='3'>all fields at their defaults</td></tr>"
+        return (f"<table><caption>granlog.Scene ({self.n_seeds} seed(s), solver "
+                f"{html.escape(self.solver)})</caption><tr><th>field</th><th>value</th>"
+                f"<th>meaning</th></tr>{rows}</table>")
+
+    @classmethod
+    def bundled(cls, name: str) -> Self:
+        """A scene shipped with granlog, by name (``granlog scenes`` lists them).
+
+        Raises
+        ------
+        SceneError
+            When there is no bundled scene of that name (the message lists them).
+        """
+        return cls.from_toml(scenes.path(name))
 
 
 def _looks_like_path(source: str) -> bool:

@@ -106,3 +106,31 @@ def test_toml_unknown_key_and_wrong_type(tmp_path):
         Scene.from_toml(p)
     with pytest.raises(SceneError, match=r"cannot read it"):
         Scene.from_toml(tmp_path / "missing.toml")
+
+
+def test_repr_shows_the_fields_that_differ_from_the_defaults():
+    assert repr(Scene()) == "Scene()"
+    r = repr(Scene(L=64, gamma=1.5, seeds=[3, 5], initial=np.full((2, 64), 0.5)))
+    assert r.startswith("Scene(L=64, gamma=1.5, initial=array[2, 64], seeds=[3, 5]")
+    assert "t_max" not in r and "mobility" not in r
+    html = Scene(L=64, mobility="fermi")._repr_html_()
+    assert "<table" in html and "fermi" in html and "tapping" not in html
+
+
+def test_bundled_scenes_by_name():
+    import granlog.scenes as bundled
+
+    names = bundled.names()
+    assert {"paper_fig2", "paper_fig3", "quick", "sweep_gamma"} <= set(names)
+    for name in names:
+        assert Scene.bundled(name) == Scene.from_toml(bundled.path(name))
+    with pytest.raises(SceneError, match="no bundled scene 'nope': bundled scenes are"):
+        Scene.bundled("nope")
+
+
+def test_granlog_scenes_lists_them(capsys):
+    from granlog.cli import main
+
+    assert main(["scenes"]) == 0
+    out = capsys.readouterr().out
+    assert "paper_fig2" in out and "quick" in out
