@@ -103,9 +103,12 @@ def test_noisy_recovery_and_calibrated_stderr(model, x, truth, sigma):
 
 
 def test_fit_slice_flags_a_bound():
-    # a profile that increases upwards needs s < 0: s ends on its bound 0 -> failure
+    # a profile that increases upwards needs s < 0: s ends on its bound 0 -> not identified
     y = 0.9 + 1e-3 * np.log(Z) ** 1.5
     r = fit_slice(ProfileModel(), Z, y)
-    assert not r.success and "bound" in r.message
-    assert np.all(np.isnan(r.value)) and np.all(np.isnan(r.stderr))
+    assert not r.success and not r.identified
+    assert r.message.startswith("not identified: ") and "s = " in r.message
+    assert "is on its bound 0" in r.message
+    # lmfit converged: its values are kept (s at 0 within the tolerance), flagged
+    assert np.all(np.isfinite(r.value)) and abs(r.value[1]) <= 1e-8
     assert "[[Model]]" in r.report  # lmfit's report of the attempt is kept

@@ -99,7 +99,12 @@ def test_failures_are_data():
     msg = f["message"].values
     assert "non-finite" in msg[1, 0] and "constant" in msg[2, 0]
     assert "bound" in msg[3, 0] and "too few points" in msg[4, 0]
-    assert np.all(np.isnan(f["value"].values[1:]))
+    # no fit (NaN, constant, too few points): NaN values; s on its bound: lmfit converged,
+    # its values are kept, flagged not identified
+    assert np.all(np.isnan(f["value"].values[[1, 2, 4]]))
+    assert np.all(np.isfinite(f["value"].values[3]))
+    assert f["identified"].values[:, 0].tolist() == [True, False, False, False, False]
+    assert msg[3, 0].startswith("not identified: ")
     good = fit_profile(ds.isel(seed=[0]))
     np.testing.assert_array_equal(f["value"].values[0], good["value"].values[0])
     with pytest.raises(FitError, match="8 of 10"):

@@ -10,6 +10,8 @@
 See docs/fitting.md.
 """
 
+from typing import Any
+
 from .core import FitError, fit_along, fit_slice
 from .knight import fit_knight, fit_relaxation
 from .profile import fit_profile
@@ -19,7 +21,7 @@ from .summary import ensemble_summary
 _MODELS = ("KnightModel", "ProfileModel")
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     # the lmfit models load on first use, so that ``import granlog`` stays fast
     if name in _MODELS:
         from . import models

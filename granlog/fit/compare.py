@@ -32,12 +32,15 @@ fit was flagged; the ensemble verdict counts the flagged fits per law.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
+from typing import Any, TypeAlias, cast
 
 import numpy as np
+import numpy.typing as npt
 import xarray as xr
 
 from ..errors import SceneError
-from .core import fit_along, refine_separable
+from .core import Errors, FloatArray, Refine, Separable, fit_along, refine_separable
 from .laws import (
     EXTRA_PARAMETERS,
     KNIGHT_SEPARABLE,
@@ -69,6 +72,9 @@ PROFILE_LAWS = ("step", "fermi_dirac")
 #: Default fit windows: the last 1, 2, 4 and 6 decades of the run's time.
 DEFAULT_WINDOWS = (1, 2, 4, 6)
 
+#: One fit window: a number of decades, or (t_min, t_max) with None for an open side.
+Window: TypeAlias = "float | tuple[float | None, float | None]"
+
 
 class RestartedKnightModel(RestartsMixin, KnightModel):
     """Eq. (1) with the same restarts as its rivals (:class:`~granlog.fit.laws.RestartsMixin`).
@@ -80,12 +86,13 @@ class RestartedKnightModel(RestartsMixin, KnightModel):
     """
 
     @staticmethod
-    def separable():
+    def separable() -> Separable:
         """Eq. (1) as a :class:`~granlog.fit.core.Separable` (rho_inf, delta_rho_inf linear)."""
         return KNIGHT_SEPARABLE
 
 
-def _model(name, *, gamma=None, free_gamma=False, threshold=1e-6, restarts=RESTARTS):
+def _model(name: str, *, gamma: float | None = None, free_gamma: bool = False,
+           threshold: float | None = 1e-6, restarts: int = RESTARTS) -> Any:
     """A fresh lmfit Model for law ``name`` with the comparison's settings."""
     if name == "knight":
         m = RestartedKnightModel(nan_policy="omit")
@@ -93,7 +100,7 @@ def _model(name, *, gamma=None, free_gamma=False, threshold=1e-6, restarts=RESTA
         m = GAMMA_LAWS[name](gamma=1.0 if gamma is None else gamma, free_gamma=free_gamma)
     elif name == "step":
         m = get_law(name).make_model()
-        m.threshold = float(threshold)
+        m.threshold = 1e-6 if threshold is None else float(threshold)
     else:
         m = get_law(name).make_model()
     if isinstance(m, RestartsMixin):
@@ -101,12 +108,13 @@ def _model(name, *, gamma=None, free_gamma=False, threshold=1e-6, restarts=RESTA
     return m
 
 
-def _n_varying(model):
+def _n_varying(model: Any) -> int:
     return sum(1 for p in model.make_params().values() if p.vary and p.expr is None)
 
 
 # ----------------------------------------------------------------------------- windows
-def compare_windows(time, window=None):
+def compare_windows(time: npt.ArrayLike, window: Window | Sequence[Window] | None = None
+                    ) -> list[dict[str, Any]]:
     """The fit windows of :func:`compare_laws` as a list of dicts.
 
     Parameters
@@ -125,17 +133,19 @@ def compare_windows(time, window=None):
         ``label``, ``t_min``, ``t_max`` (requested, NaN when open), ``decades``
         (log10(t_max/t_min) of the requested window, NaN if undefined).
     """
-    time = np.asarray(time, dtype=float)
-    t_end = float(np.nanmax(time))
+    t_end = float(np.nanmax(np.asarray(time, dtype=float)))
+    windows: list[Any]
     if window is None:
-        window = list(DEFAULT_WINDOWS)
-    if isinstance(window, int | float | np.integer | np.floating) or (
+        windows = list(DEFAULT_WINDOWS)
+    elif isinstance(window, int | float | np.integer | np.floating) or (
         isinstance(window, tuple) and len(window) == 2
         and not isinstance(window[0], tuple | list)
     ):
-        window = [window]
+        windows = [window]
+    else:
+        windows = list(window)
     out = []
-    for w in window:
+    for w in windows:
         if isinstance(w, int | float | np.integer | np.floating):
             k = float(w)
             if not k > 0:
@@ -144,12 +154,12 @@ def compare_windows(time, window=None):
             label = f"last {k:g} decade{'s' if k != 1 else ''}"
         else:
             try:
-                lo, hi = w
+                lo_, hi_ = w
             except (TypeError, ValueError):
                 raise SceneError(f"window = {w!r}: expected a number of decades or "
                                  "(t_min, t_max)") from None
-            lo = -np.inf if lo is None else float(lo)
-            hi = np.inf if hi is None else float(hi)
+            lo = -np.inf if lo_ is None else float(lo_)
+            hi = np.inf if hi_ is None else float(hi_)
             if not lo < hi:
                 raise SceneError(f"window = {w!r}: need t_min < t_max")
             label = f"t in [{lo:g}, {hi:g}]"
@@ -159,7 +169,7 @@ def compare_windows(time, window=None):
 
 
 # --------------------------------------------------------------------------- fitting
-def _gamma_of(ds, y):
+def _gamma_of(ds: xr.Dataset, y: xr.DataArray) -> float | xr.DataArray:
     """The run's gamma: a coordinate of ``y`` (sweeps) or the ``gamma`` attribute."""
     if "gamma" in y.coords:
         return y["gamma"]
@@ -169,8 +179,10 @@ def _gamma_of(ds, y):
                      "pass asymptotic_gamma='free' or a number")
 
 
-def _fit(y, name, *, dim, mask, gamma, free_gamma, threshold, restarts, fit_kws, errors,
-         refine=refine_separable):
+def _fit(y: xr.DataArray, name: str, *, dim: str, mask: xr.DataArray,
+         gamma: float | xr.DataArray | None, free_gamma: bool, threshold: float | None,
+         restarts: int, fit_kws: Mapping[str, Any] | None, errors: Errors,
+         refine: Refine | None = refine_separable) -> tuple[xr.Dataset, int]:
     """fit_along for one law; Eq. (30) once per distinct gamma of a sweep.
 
     With ``refine`` (default :func:`~granlog.fit.core.refine_separable`), laws with a
@@ -178,25 +190,29 @@ def _fit(y, name, *, dim, mask, gamma, free_gamma, threshold, restarts, fit_kws,
     lmfit from the variable-projection solution; the others, or all with ``refine =
     None``, from their guess.
     """
-    kw = {"dim": dim, "mask": mask, "fit_kws": fit_kws, "errors": errors,
-          "refine": refine, "endpoint": True}
+    def along(data: xr.DataArray, model: Any) -> xr.Dataset:
+        return fit_along(data, model, dim=dim, mask=mask, fit_kws=fit_kws, errors=errors,
+                         refine=refine, endpoint=True)
+
     if name not in GAMMA_LAWS or not isinstance(gamma, xr.DataArray):
-        model = _model(name, gamma=gamma, free_gamma=free_gamma, threshold=threshold,
+        one = None if isinstance(gamma, xr.DataArray) else gamma  # only Eq. (28)/(30) use it
+        model = _model(name, gamma=one, free_gamma=free_gamma, threshold=threshold,
                        restarts=restarts)
-        return fit_along(y, model, **kw), _n_varying(model)
-    out = None
+        return along(y, model), _n_varying(model)
+    out: xr.Dataset | None = None
     for g in np.unique(np.asarray(gamma.values, dtype=float)):
         model = _model(name, gamma=float(g), free_gamma=free_gamma, restarts=restarts)
         here = gamma == g
-        part = fit_along(y.where(here), model, **kw)
+        part = along(y.where(here), model)
         out = part if out is None else xr.where(here, part, out)
+    assert out is not None  # a DataArray gamma has at least one value
     for v in ("message", "report"):
         out[v] = out[v].astype(object)
     return out, _n_varying(model)
 
 
-def _union(lists):
-    seen = []
+def _union(lists: Sequence[Sequence[str]]) -> list[str]:
+    seen: list[str] = []
     for names in lists:
         for n in names:
             if n not in seen:
@@ -204,7 +220,8 @@ def _union(lists):
     return seen
 
 
-def _stack_laws(fits, laws, nvary):
+def _stack_laws(fits: Sequence[xr.Dataset], laws: Sequence[str],
+                nvary: Mapping[str, int]) -> xr.Dataset:
     """Stack per-law fits (different params) along ``law`` on the union of params."""
     params = _union([list(f["param"].values) for f in fits])
     aligned = []
@@ -224,15 +241,15 @@ def _stack_laws(fits, laws, nvary):
     return out
 
 
-def _criteria(out):
+def _criteria(out: xr.Dataset) -> xr.Dataset:
     """AIC, BIC and residual RMS from chi-square, n and k (see the module docstring)."""
     n = out["ndata"].astype(float)
     with np.errstate(divide="ignore", invalid="ignore"):
         ll = n * np.log(out["chisqr"] / n)
-    ok = np.isfinite(ll) & (n > 0)
+    ok = cast(xr.DataArray, np.isfinite(ll) & (n > 0))
     out["aic"] = (ll + 2 * out["nparams"]).where(ok)
     out["bic"] = (ll + np.log(n) * out["nparams"]).where(ok)
-    out["rms"] = np.sqrt(out["chisqr"] / n).where(ok)
+    out["rms"] = cast(xr.DataArray, np.sqrt(out["chisqr"] / n)).where(ok)
     out["aic"].attrs.update(long_name="Akaike information criterion n ln(RSS/n) + 2k",
                             units="1")
     out["bic"].attrs.update(long_name="Bayesian information criterion n ln(RSS/n) + k ln n",
@@ -243,7 +260,7 @@ def _criteria(out):
     return out
 
 
-def _verdict(out, ens_dim):
+def _verdict(out: xr.Dataset, ens_dim: str) -> xr.Dataset:
     """Per-fit ranking and the ensemble verdict over ``ens_dim`` (usually ``seed``)."""
     laws = list(out["law"].values)
     for crit in ("aic", "bic"):
@@ -256,7 +273,7 @@ def _verdict(out, ens_dim):
             units="1")
         filled = c.fillna(np.inf)
         idx = filled.argmin("law")
-        anyfinite = np.isfinite(c).any("law")
+        anyfinite = cast(xr.DataArray, np.isfinite(c)).any("law")
         lawnames = np.array([str(n) for n in laws] + ["none"], dtype=object)
         pick = np.where(anyfinite.values, idx.values, len(laws))
         out[f"best_{crit}"] = (idx.dims, lawnames[pick])
@@ -290,7 +307,7 @@ def _verdict(out, ens_dim):
     return out
 
 
-def verdict_text(out, crit="aic"):
+def verdict_text(out: xr.Dataset, crit: str = "aic") -> str:
     """One line per window (and per index of other ensemble-level dims): who wins, by how much.
 
     Example: ``last 2 decades: knight wins 4/4 seeds; runner-up power by median dAIC
@@ -333,7 +350,8 @@ def verdict_text(out, crit="aic"):
     return "\n".join(lines)
 
 
-def _theory(ds, y):
+def _theory(ds: xr.Dataset, y: xr.DataArray
+            ) -> tuple[dict[str, xr.DataArray], float | xr.DataArray] | None:
     """Eq. (28)-(30)'s own constants per seed: c = D e^{1/gamma} / B, d from rho(0)."""
     if "mass" not in ds or "D" not in ds.attrs:
         return None
@@ -341,8 +359,8 @@ def _theory(ds, y):
     D = ds["D"] if "D" in ds.coords else float(ds.attrs["D"])
     B = ds["mass"]
     rho0 = y.sel(time=0.0) if 0.0 in y["time"].values else None
-    c = D * np.exp(1.0 / gamma) / B
-    out = {"c_theory": c}
+    c = cast(xr.DataArray, D * np.exp(1.0 / gamma) / B)
+    out: dict[str, xr.DataArray] = {"c_theory": c}
     if rho0 is not None:
         e = 1.0 - rho0
         out["d_theory"] = gamma * e**2 * np.exp(1.0 / (gamma * e))
@@ -350,9 +368,12 @@ def _theory(ds, y):
 
 
 # ------------------------------------------------------------------------- public API
-def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
-                 asymptotic_gamma="run", restarts=RESTARTS, fit_kws=None, errors="coerce",
-                 ensemble_dim="seed", projection=True):
+def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
+                 window: Window | Sequence[Window] | None = None, *,
+                 times: npt.ArrayLike | None = None, variable: str | None = None,
+                 asymptotic_gamma: str | float = "run", restarts: int = RESTARTS,
+                 fit_kws: Mapping[str, Any] | None = None, errors: Errors = "coerce",
+                 ensemble_dim: str = "seed", projection: bool = True) -> xr.Dataset:
     """Fit competing laws to a run and rank them: which law describes the data best?
 
     Relaxation laws are fitted to ``density(time)`` over each fit window; profile
@@ -473,8 +494,11 @@ def compare_laws(ds, laws=None, window=None, *, times=None, variable=None,
     return res
 
 
-def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws, errors,
-                        refine):
+def _compare_relaxation(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
+                        window: Window | Sequence[Window] | None,
+                        asymptotic_gamma: str | float, restarts: int,
+                        fit_kws: Mapping[str, Any] | None, errors: Errors,
+                        refine: Refine | None) -> tuple[xr.Dataset, dict[str, str]]:
     if "time" not in y.dims:
         raise SceneError(f"variable {y.name!r} has no 'time' dimension (dims {y.dims})")
     time = ds["time"].values.astype(float)
@@ -519,9 +543,9 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
     th = _theory(ds, y) if needs else None
     if th is not None:
         consts, g = th
-        for k, v in consts.items():
-            res[k] = v.drop_vars("time", errors="ignore")
-            res[k].attrs.update(long_name=f"the theory's {k[0]} of Eq. (28)/(30) "
+        for key, const in consts.items():
+            res[key] = const.drop_vars("time", errors="ignore")
+            res[key].attrs.update(long_name=f"the theory's {key[0]} of Eq. (28)/(30) "
                                           "(c = D e^(1/gamma)/B, d from rho(t=0))", units="1")
         if "d_theory" in consts:
             rms = []
@@ -550,7 +574,10 @@ def _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts, fit_kws
     return res, wattrs
 
 
-def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors, refine):
+def _compare_profiles(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
+                      times: npt.ArrayLike | None, restarts: int,
+                      fit_kws: Mapping[str, Any] | None, errors: Errors,
+                      refine: Refine | None) -> tuple[xr.Dataset, dict[str, str]]:
     from .profile import select_times
 
     if "z" not in y.dims:
@@ -581,7 +608,7 @@ def _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors, refine):
     return res, wattrs
 
 
-def _endpoints(res):
+def _endpoints(res: xr.Dataset) -> xr.Dataset:
     """``endpoint``: where the optimiser stopped, for every fit that ran.
 
     Equal to ``value`` for successful fits; for flagged fits with a finite chi-square
@@ -595,14 +622,14 @@ def _endpoints(res):
     return res
 
 
-def law_curve(res, law, x, **index):
+def law_curve(res: xr.Dataset, law: str, x: npt.ArrayLike, **index: int) -> FloatArray:
     """Evaluate the fitted ``law`` of a :func:`compare_laws` result at ``x``.
 
     ``index`` selects one fit (e.g. ``window=0, seed=3``) by position. The curve uses
     ``endpoint`` (also defined for flagged fits); NaN when the fit did not run.
     """
     law_obj = get_law(law)
-    sel = res.sel(law=law).isel(**{k: v for k, v in index.items() if k in res.dims}) \
+    sel = res.sel(law=law).isel({k: v for k, v in index.items() if k in res.dims}) \
         if index else res.sel(law=law)
     names = [p for p, u in zip(res["param"].values, res["has_param"].sel(law=law).values,
                                strict=True) if u]

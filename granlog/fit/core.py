@@ -9,9 +9,13 @@ chunk first), and both give bit-identical numbers because every slice goes throu
 same function :func:`fit_slice`.
 
 Failures are data: too few points, non-finite data, constant data, an exception in
-lmfit, no convergence, no error bars, non-finite results or a parameter ending on a
-bound give ``success = False``, NaN values and standard errors, and the reason in
-``message``; the other slices are unaffected.
+lmfit or no convergence give ``success = False``, NaN values and standard errors, and
+the reason in ``message``; the other slices are unaffected. A fit that converged but
+whose parameters are not identified (the one rule of :mod:`granlog.fit.identify`: a
+standard error that is not finite or larger than the value, a correlation above
+0.9999 in magnitude, a parameter on a bound) has ``identified = False`` and
+``success = False`` too, with the reasons in ``message``; it keeps its values, standard
+errors and correlations, which say which combinations the data do fix.
 
 Laws that are linear in some of their parameters (Eq. (1) in rho_inf and delta_rho_inf
 once G and tau are fixed, the rivals of :mod:`granlog.fit.laws` in rho_inf and their
@@ -28,13 +32,16 @@ tens (see docs/fitting.md).
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 import xarray as xr
 
 from ..errors import FitError, SceneError
+from .identify import identification
 
 __all__ = [
     "fit_along",
@@ -46,13 +53,28 @@ __all__ = [
     "Separable",
     "solve_separable",
     "refine_separable",
+    "Refine",
+    "Errors",
+    "Terms",
+    "FloatArray",
 ]
 
+#: A float64 array.
+FloatArray = npt.NDArray[np.float64]
+#: ``refine(model, x, y, params) -> params``: a better start for lmfit's fit.
+Refine = Callable[[Any, FloatArray, FloatArray, Any], Any]
+#: What a failed fit does: recorded as data, or raised.
+Errors = Literal["coerce", "raise"]
+#: ``(f0, df0, Phi, dPhi)`` of a :class:`Separable` law (``f0``, ``df0`` may be None).
+Terms = tuple[FloatArray | None, FloatArray | None, FloatArray, FloatArray]
+Scalar = Callable[[float], float]
+
 #: Scalar companions of each fit, in the order of the ``stat`` axis of the block output.
-STATS = ("chisqr", "redchi", "aic", "bic", "ndata", "nfev", "x_first", "x_last", "success")
+STATS = ("chisqr", "redchi", "aic", "bic", "ndata", "nfev", "x_first", "x_last", "success",
+         "identified")
 _TEXTS = ("message", "report")
 
-_META = {
+_META: dict[str, tuple[str, str | None]] = {
     "value": ("best-fit value", None),
     "stderr": ("standard error (covariance scaled by redchi)", None),
     "init_value": ("starting value from the model's guess()", None),
@@ -63,7 +85,11 @@ _META = {
     "bic": ("Bayesian information criterion", "1"),
     "ndata": ("number of points fitted", "1"),
     "nfev": ("number of function evaluations", "1"),
-    "success": ("fit converged, with error bars, no parameter on a bound", "1"),
+    "success": ("fit converged and its parameters are identified (identified = True); only "
+                "these fits enter ensemble statistics", "1"),
+    "identified": ("every fitted parameter identified: finite stderr <= |value|, |correl| <= "
+                   "0.9999, no parameter on a bound (granlog.fit.identify); values kept when "
+                   "converged but not identified", "1"),
     "message": ("outcome of the fit", None),
     "report": ("lmfit fit report", None),
     "endpoint": ("parameters where the optimiser stopped (= value when success; also for "
@@ -75,48 +101,79 @@ _META = {
 class SliceFit:
     """Outcome of one fit (arrays over the model's parameters).
 
-    ``endpoint`` holds the parameters where the optimiser stopped, also for a flagged
-    fit (whose ``value`` is NaN); NaN when lmfit did not run.
+    ``value``, ``stderr`` and ``correl`` are lmfit's whenever lmfit converged (also when
+    the parameters are not identified), NaN otherwise. ``endpoint`` holds the parameters
+    where the optimiser stopped, also for a fit that did not converge; NaN when lmfit did
+    not run.
     """
 
-    value: np.ndarray
-    stderr: np.ndarray
-    init_value: np.ndarray
-    correl: np.ndarray
-    stats: np.ndarray
+    value: FloatArray
+    stderr: FloatArray
+    init_value: FloatArray
+    correl: FloatArray
+    stats: FloatArray
     message: str
     report: str
-    endpoint: np.ndarray | None = None
+    endpoint: FloatArray | None = None
 
     @property
-    def success(self):
+    def success(self) -> bool:
+        """The fit converged and its parameters are identified."""
         return bool(self.stats[STATS.index("success")])
 
+    @property
+    def identified(self) -> bool:
+        """Every fitted parameter passed :func:`granlog.fit.identify.identification`."""
+        return bool(self.stats[STATS.index("identified")])
 
-def _failed(npar, message, *, init=None, stats=None, report="", endpoint=None):
-    st = np.full(len(STATS), np.nan) if stats is None else stats
+
+def _nan(*shape: int) -> FloatArray:
+    return np.full(shape, np.nan)
+
+
+def _failed(npar: int, message: str, *, init: FloatArray | None = None,
+            stats: FloatArray | None = None, report: str = "",
+            endpoint: FloatArray | None = None) -> SliceFit:
+    st = _nan(len(STATS)) if stats is None else stats
     st[STATS.index("success")] = 0.0
+    if np.isnan(st[STATS.index("identified")]):
+        st[STATS.index("identified")] = 0.0
     return SliceFit(
-        value=np.full(npar, np.nan),
-        stderr=np.full(npar, np.nan),
-        init_value=np.full(npar, np.nan) if init is None else init,
-        correl=np.full((npar, npar), np.nan),
+        value=_nan(npar),
+        stderr=_nan(npar),
+        init_value=_nan(npar) if init is None else init,
+        correl=_nan(npar, npar),
         stats=st,
         message=message,
         report=report,
-        endpoint=np.full(npar, np.nan) if endpoint is None else endpoint,
+        endpoint=_nan(npar) if endpoint is None else endpoint,
     )
 
 
-def _at_bound(par, tol):
+def _at_bound(par: Any, tol: float) -> float | None:
     for bound in (par.min, par.max):
         if np.isfinite(bound) and abs(par.value - bound) <= tol * max(1.0, abs(bound)):
-            return bound
+            return float(bound)
     return None
 
 
-def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, guess_kws=None,
-              refine=None):
+def _correl(params: Any, names: Sequence[str]) -> FloatArray:
+    """lmfit's correlation matrix of ``names`` (1 on the diagonal, NaN where unknown)."""
+    npar = len(names)
+    correl = np.eye(npar)
+    for i, p in enumerate(names):
+        row = params[p].correl or {}
+        for j, q in enumerate(names):
+            if i != j:
+                c = row.get(q)
+                correl[i, j] = np.nan if c is None else c
+    return correl
+
+
+def fit_slice(model: Any, x: npt.ArrayLike, y: npt.ArrayLike, *, min_points: int | None = None,
+              bound_tol: float = 1e-8, fit_kws: Mapping[str, Any] | None = None,
+              guess_kws: Mapping[str, Any] | None = None,
+              refine: Refine | None = None) -> SliceFit:
     """Fit ``model`` to one 1-D data set and judge the outcome.
 
     Parameters
@@ -130,7 +187,7 @@ def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, gue
         reduced chi-square and the standard errors are defined).
     bound_tol : float
         A parameter within ``bound_tol * max(1, |bound|)`` of a finite bound counts as
-        on the bound, which fails the fit.
+        on the bound: its value is not identified.
     fit_kws : dict, optional
         Extra keywords for :meth:`lmfit.Model.fit` (``method``, ``max_nfev``, ...).
     guess_kws : dict, optional
@@ -142,17 +199,22 @@ def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, gue
     Returns
     -------
     SliceFit
-        Values and standard errors are NaN unless the fit succeeded.
+        ``success`` when lmfit converged and the fitted (varying) parameters are
+        identified (:func:`granlog.fit.identify.identification`); ``identified`` says
+        the latter alone. Values, standard errors and correlations are NaN unless lmfit
+        converged; a converged fit that is not identified keeps them, with
+        ``success = False`` and the reasons in ``message``.
     """
-    names = model.param_names
+    names = list(model.param_names)
     npar = len(names)
     xname = model.independent_vars[0]
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     need = npar + 1 if min_points is None else int(min_points)
     n = y.size
-    stats = np.full(len(STATS), np.nan)
+    stats = _nan(len(STATS))
     stats[STATS.index("ndata")] = n
+    stats[STATS.index("identified")] = 0.0
     if n:
         stats[STATS.index("x_first")] = x.min()
         stats[STATS.index("x_last")] = x.max()
@@ -178,37 +240,50 @@ def fit_slice(model, x, y, *, min_points=None, bound_tol=1e-8, fit_kws=None, gue
     stats[STATS.index("bic")] = result.bic
     stats[STATS.index("nfev")] = result.nfev
     try:
-        report = result.fit_report()
+        report = str(result.fit_report())
     except Exception as exc:  # noqa: BLE001
         report = f"(no report: {type(exc).__name__}: {exc})"
     value = np.array([result.params[p].value for p in names], dtype=np.float64)
     endpoint = value.copy()
     stderr = np.array([np.nan if result.params[p].stderr is None else result.params[p].stderr
                        for p in names], dtype=np.float64)
+    correl = _correl(result.params, names)
+    # the rule is applied to the fitted parameters (fixed or constrained ones are data)
+    fitted = [k for k, p in enumerate(names)
+              if result.params[p].vary and result.params[p].expr is None]
+    bounds = {}
+    for k in fitted:
+        bound = _at_bound(result.params[names[k]], bound_tol)
+        if bound is not None:
+            bounds[names[k]] = bound
+    ix = np.array(fitted, dtype=np.intp)
+    identified, why = identification([names[k] for k in fitted], value[ix], stderr[ix],
+                                     correl[np.ix_(ix, ix)], on_bound=bounds)
+    if not result.errorbars:  # a singular covariance: some standard error is undefined
+        identified = False
+        why = ["no error bars (singular covariance)"] + [
+            w for w in why if not w.endswith(": no finite standard error")]
+    stats[STATS.index("identified")] = float(identified)
+    converged = bool(result.success) and bool(np.all(np.isfinite(value)))
     reasons = []
     if not result.success:
         reasons.append("did not converge")
-    if not result.errorbars:
-        reasons.append("no error bars (singular covariance)")
-    if not (np.all(np.isfinite(value)) and np.all(np.isfinite(stderr))):
-        reasons.append("non-finite values or standard errors")
-    for p in names:
-        bound = _at_bound(result.params[p], bound_tol)
-        if bound is not None:
-            reasons.append(f"{p} = {result.params[p].value!r} is on its bound {bound!r}")
+    if not np.all(np.isfinite(value)):
+        reasons.append("non-finite values")
+    if not identified:
+        reasons.append("not identified: " + "; ".join(why))
     lm_message = str(result.message)
-    if reasons:
+    if not converged:
         return _failed(npar, "; ".join(reasons) + f" (lmfit: {lm_message})", init=init,
                        stats=stats, report=report, endpoint=endpoint)
-    correl = np.eye(npar)
-    for i, p in enumerate(names):
-        for j, q in enumerate(names):
-            c = (result.params[p].correl or {}).get(q)
-            if i != j:
-                correl[i, j] = np.nan if c is None else c
-    stats[STATS.index("success")] = 1.0
+    message = lm_message
+    if reasons:  # converged, not identified: the values stay, flagged
+        message = "; ".join(reasons) + f" (lmfit: {lm_message})"
+        stats[STATS.index("success")] = 0.0
+    else:
+        stats[STATS.index("success")] = 1.0
     return SliceFit(value=value, stderr=stderr, init_value=init, correl=correl, stats=stats,
-                    message=lm_message, report=report, endpoint=endpoint)
+                    message=message, report=report, endpoint=endpoint)
 
 
 # ------------------------------------------------------------ variable projection
@@ -230,12 +305,12 @@ class Separable:
         (not to any internal transform).
     """
 
-    nonlinear: tuple
-    linear: tuple
-    terms: Callable
+    nonlinear: tuple[str, ...]
+    linear: tuple[str, ...]
+    terms: Callable[..., Terms]
 
 
-def _transform(lo, hi):
+def _transform(lo: float, hi: float) -> tuple[Scalar, Scalar, Scalar]:
     """``(to_external, d external / d internal, to_internal)`` for bounds [lo, hi].
 
     ``lo + e^s`` for a lower bound, ``hi - e^s`` for an upper one, a logistic for
@@ -246,46 +321,47 @@ def _transform(lo, hi):
     if np.isfinite(lo) and np.isfinite(hi):
         span = hi - lo
 
-        def ext(s):
+        def ext(s: float) -> float:
             return lo + span / (1.0 + np.exp(-s))
 
-        def dext(s):
+        def dext(s: float) -> float:
             e = 1.0 / (1.0 + np.exp(-s))
             return span * e * (1.0 - e)
 
-        def internal(v):
+        def internal(v: float) -> float:
             u = min(max((v - lo) / span, 1e-12), 1.0 - 1e-12)
             return float(np.log(u / (1.0 - u)))
     elif np.isfinite(lo):
-        def ext(s):
+        def ext(s: float) -> float:
             return lo + np.exp(s)
 
-        dext = np.exp
+        def dext(s: float) -> float:
+            return np.exp(s)
 
-        def internal(v):
+        def internal(v: float) -> float:
             return float(np.log(max(v - lo, 1e-12 * max(1.0, abs(lo)))))
     elif np.isfinite(hi):
-        def ext(s):
+        def ext(s: float) -> float:
             return hi - np.exp(s)
 
-        def dext(s):
+        def dext(s: float) -> float:
             return -np.exp(s)
 
-        def internal(v):
+        def internal(v: float) -> float:
             return float(np.log(max(hi - v, 1e-12 * max(1.0, abs(hi)))))
     else:
-        def ext(s):
+        def ext(s: float) -> float:
             return s
 
-        def dext(s):
+        def dext(s: float) -> float:
             return 1.0
 
-        def internal(v):
+        def internal(v: float) -> float:
             return float(v)
     return ext, dext, internal
 
 
-def _orthonormal(Phi):
+def _orthonormal(Phi: FloatArray) -> tuple[FloatArray, FloatArray, list[int]]:
     """Orthonormal basis ``Q`` (n, r) of the columns of ``Phi`` and ``R`` (r, m).
 
     Classical Gram-Schmidt with one reorthogonalisation ("twice is enough"): as
@@ -294,7 +370,8 @@ def _orthonormal(Phi):
     (rank-deficient design; its coefficient is 0).
     """
     n, m = Phi.shape
-    cols, rows = [], []
+    cols: list[FloatArray] = []
+    rows: list[int] = []
     R = np.zeros((m, m))
     for j in range(m):
         v = Phi[:, j]
@@ -325,17 +402,23 @@ class _Projected:
     asks for the Jacobian at the point whose residual it just had.
     """
 
-    def __init__(self, sep, x, y, bounds):
+    def __init__(self, sep: Separable, x: FloatArray, y: FloatArray,
+                 bounds: Sequence[tuple[float, float]]) -> None:
         self.sep, self.x, self.y = sep, x, y
         self.tr = [_transform(lo, hi) for lo, hi in bounds]
-        self.s = None
-        self.J = None
+        self.s: FloatArray | None = None
+        self.J: FloatArray | None = None
         self.nev = 0
+        self.c: FloatArray = np.zeros(0)
+        self.r: FloatArray = np.zeros(0)
+        self.parts: tuple[Any, Any, FloatArray, FloatArray] | None = None
 
-    def theta(self, s):
-        return [ext(v) for (ext, _, _), v in zip(self.tr, s, strict=True)]
+    def theta(self, s: npt.ArrayLike) -> list[float]:
+        """The nonlinear parameters at internal coordinates ``s``."""
+        return [ext(v) for (ext, _, _), v in zip(self.tr, np.asarray(s, dtype=np.float64),
+                                                  strict=True)]
 
-    def _eval(self, s):
+    def _eval(self, s: npt.ArrayLike) -> None:
         if self.s is not None and np.array_equal(s, self.s):
             return
         self.nev += 1
@@ -345,7 +428,8 @@ class _Projected:
             f0, df0, Phi, dPhi = self.sep.terms(self.x, *self.theta(s))
             z = self.y if f0 is None else self.y - f0
             m = Phi.shape[1]
-            Q, R, rows = _orthonormal(Phi) if m else (np.zeros((z.size, 0)), None, [])
+            Q, R, rows = _orthonormal(Phi) if m else (np.zeros((z.size, 0)), np.zeros((0, 0)),
+                                                      [])
             qz = Q.T @ z
             r = z - Q @ qz
             c = np.zeros(m)
@@ -356,13 +440,16 @@ class _Projected:
         self.c = c
         self.r = r if np.all(np.isfinite(r)) else np.full_like(self.y, 1e150)
 
-    def fun(self, s):
+    def fun(self, s: npt.ArrayLike) -> FloatArray:
+        """The projected residual at ``s``."""
         self._eval(s)
         return self.r
 
-    def jac(self, s):
+    def jac(self, s: npt.ArrayLike) -> FloatArray:
+        """Kaufman's Jacobian of the projected residual at ``s``."""
         self._eval(s)
         if self.J is None:
+            assert self.parts is not None and self.s is not None
             df0, dPhi, Q, c = self.parts
             chain = np.array([d(v) for (_, d, _), v in zip(self.tr, self.s, strict=True)])
             with np.errstate(all="ignore"):
@@ -375,7 +462,9 @@ class _Projected:
         return self.J
 
 
-def solve_separable(sep, x, y, start, bounds, *, max_nfev=None, ftol=1.5e-8, xtol=1.5e-8):
+def solve_separable(sep: Separable, x: npt.ArrayLike, y: npt.ArrayLike, start: Sequence[float],
+                    bounds: Sequence[tuple[float, float]], *, max_nfev: int | None = None,
+                    ftol: float = 1.5e-8, xtol: float = 1.5e-8) -> dict[str, Any]:
     """Least squares of a :class:`Separable` law by variable projection.
 
     Minimises ``|y - f0 - Phi c|^2`` over the nonlinear parameters only (Levenberg-
@@ -422,7 +511,7 @@ def solve_separable(sep, x, y, start, bounds, *, max_nfev=None, ftol=1.5e-8, xto
             "rss": float(prob.r @ prob.r), "nfev": int(info["nfev"]), "ier": int(ier)}
 
 
-def _inside(par, v):
+def _inside(par: Any, v: float) -> float:
     """``v`` moved just inside the bounds of ``par`` (as the laws' guesses do)."""
     lo, hi = par.min, par.max
     if np.isfinite(lo):
@@ -432,7 +521,7 @@ def _inside(par, v):
     return float(v)
 
 
-def refine_separable(model, x, y, params):
+def refine_separable(model: Any, x: FloatArray, y: FloatArray, params: Any) -> Any:
     """A start for lmfit's fit by variable projection (``refine`` of :func:`fit_slice`).
 
     ``model.separable()`` gives the law as a :class:`Separable` (parameters outside it
@@ -491,7 +580,10 @@ def refine_separable(model, x, y, params):
         return params
 
 
-def _fit_block(y, x, mask, *, model, min_points, bound_tol, fit_kws, guess_kws, refine=None):
+def _fit_block(y: FloatArray, x: FloatArray, mask: npt.NDArray[np.bool_], *, model: Any,
+               min_points: int | None, bound_tol: float, fit_kws: Mapping[str, Any] | None,
+               guess_kws: Mapping[str, Any] | None, refine: Refine | None = None
+               ) -> tuple[FloatArray, ...]:
     """Fit every 1-D slice (last axis) of a block; returns the seven stacked outputs."""
     model = copy.deepcopy(model)  # one private Model per block (threads)
     y, x, mask = np.broadcast_arrays(y, x, mask)
@@ -516,8 +608,11 @@ def _fit_block(y, x, mask, *, model, min_points, bound_tol, fit_kws, guess_kws, 
     return value, stderr, init, correl, stats, texts, endpoint
 
 
-def fit_along(y, model, *, dim, x=None, mask=None, min_points=None, bound_tol=1e-8,
-              fit_kws=None, guess_kws=None, errors="coerce", refine=None, endpoint=False):
+def fit_along(y: xr.DataArray, model: Any, *, dim: str, x: xr.DataArray | None = None,
+              mask: xr.DataArray | None = None, min_points: int | None = None,
+              bound_tol: float = 1e-8, fit_kws: Mapping[str, Any] | None = None,
+              guess_kws: Mapping[str, Any] | None = None, errors: Errors = "coerce",
+              refine: Refine | None = None, endpoint: bool = False) -> xr.Dataset:
     """Fit ``model`` along ``dim`` of ``y``, once per index of every other dimension.
 
     Parameters
@@ -588,6 +683,7 @@ def fit_along(y, model, *, dim, x=None, mask=None, min_points=None, bound_tol=1e
     data["ndata"] = data["ndata"].fillna(0).astype(np.int64)
     data["nfev"] = data["nfev"].fillna(0).astype(np.int64)
     data["success"] = data["success"] == 1.0
+    data["identified"] = data["identified"] == 1.0
     data["message"] = texts.isel(text=0, drop=True)
     data["report"] = texts.isel(text=1, drop=True)
     if endpoint:
@@ -606,7 +702,7 @@ def fit_along(y, model, *, dim, x=None, mask=None, min_points=None, bound_tol=1e
     return ds
 
 
-def check_errors(ds, limit=5):
+def check_errors(ds: xr.Dataset, limit: int = 5) -> None:
     """Raise :class:`FitError` when any fit of ``ds`` failed, naming them (computes)."""
     ok = ds["success"].values
     if ok.all():

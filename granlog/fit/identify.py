@@ -15,7 +15,7 @@ the calibration (:func:`granlog.calibrate`) all apply :func:`identification`.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -28,8 +28,8 @@ CORREL_MAX = 0.9999
 
 def identification(names: Sequence[str], value: npt.ArrayLike, stderr: npt.ArrayLike,
                    correl: npt.ArrayLike | None = None, *,
-                   on_bound: Sequence[str] = (), correl_max: float = CORREL_MAX
-                   ) -> tuple[bool, list[str]]:
+                   on_bound: Sequence[str] | Mapping[str, float] = (),
+                   correl_max: float = CORREL_MAX) -> tuple[bool, list[str]]:
     """Whether the parameters of a converged fit are identified, and why not.
 
     Parameters
@@ -41,8 +41,9 @@ def identification(names: Sequence[str], value: npt.ArrayLike, stderr: npt.Array
     correl : array_like, shape (n, n), optional
         Correlation matrix (the diagonal is ignored; NaN entries count as unknown, not
         as a failure).
-    on_bound : sequence of str
-        Names of the parameters that ended on a bound.
+    on_bound : sequence of str, or mapping of str to float
+        Names of the parameters that ended on a bound; a mapping name -> bound also
+        names the bound in the reason (``"G = 1e-15 is on its bound 0"``).
     correl_max : float
         Largest accepted |correlation|.
 
@@ -55,7 +56,7 @@ def identification(names: Sequence[str], value: npt.ArrayLike, stderr: npt.Array
     """
     v = np.asarray(value, dtype=np.float64).ravel()
     e = np.asarray(stderr, dtype=np.float64).ravel()
-    reasons = []
+    reasons: list[str] = []
     for name, vi, ei in zip(names, v, e, strict=True):
         if not np.isfinite(ei):
             reasons.append(f"{name}: no finite standard error")
@@ -67,7 +68,16 @@ def identification(names: Sequence[str], value: npt.ArrayLike, stderr: npt.Array
         for i in range(n):
             for j in range(i + 1, n):
                 if np.isfinite(c[i, j]) and abs(c[i, j]) > correl_max:
-                    reasons.append(f"correl({names[i]}, {names[j]}) = {c[i, j]:+.4f}")
-    for name in on_bound:
-        reasons.append(f"{name}: on a bound")
+                    # 4 decimals, more when 4 would not show it above correl_max
+                    text = f"{c[i, j]:+.4f}"
+                    if not abs(float(text)) > correl_max:
+                        text = f"{c[i, j]:+.6f}"
+                    reasons.append(f"correl({names[i]}, {names[j]}) = {text}")
+    if isinstance(on_bound, Mapping):
+        where = dict(zip(names, v, strict=True))
+        for name, bound in on_bound.items():
+            reasons.append(f"{name} = {where[name]:.6g} is on its bound {bound:.6g}")
+    else:
+        for name in on_bound:
+            reasons.append(f"{name}: on a bound")
     return not reasons, reasons

@@ -9,30 +9,38 @@ With ``origin = "gap"`` the run's ``time`` already counts from each seed's origi
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
+import xarray as xr
 
 from ..errors import SceneError
 from .attrs import fit_attrs
-from .core import fit_along
-from .registry import get_law
+from .core import Errors, fit_along
+from .registry import Law, get_law
 
 __all__ = ["fit_knight", "fit_relaxation", "time_window"]
 
 
-def time_window(time, t_min=None, t_max=None):
+def time_window(time: npt.ArrayLike, t_min: float | None = None,
+                t_max: float | None = None) -> npt.NDArray[np.bool_]:
     """Boolean mask of the times in [t_min, t_max] (``None``: no bound on that side)."""
-    time = np.asarray(time, dtype=np.float64)
-    keep = np.ones(time.shape, dtype=bool)
+    t = np.asarray(time, dtype=np.float64)
+    keep = np.ones(t.shape, dtype=bool)
     if t_min is not None:
-        keep &= time >= t_min
+        keep &= t >= t_min
     if t_max is not None:
-        keep &= time <= t_max
+        keep &= t <= t_max
     return keep
 
 
-def fit_relaxation(ds, law="knight", t_min=None, t_max=None, *, errors="coerce",
-                   variable=None, min_points=None, bound_tol=1e-8, fit_kws=None,
-                   guess_kws=None):
+def fit_relaxation(ds: xr.Dataset, law: str | Law = "knight", t_min: float | None = None,
+                   t_max: float | None = None, *, errors: Errors = "coerce",
+                   variable: str | None = None, min_points: int | None = None,
+                   bound_tol: float = 1e-8, fit_kws: Mapping[str, Any] | None = None,
+                   guess_kws: Mapping[str, Any] | None = None) -> xr.Dataset:
     """Fit a relaxation law to a run's ``density(time)``, one fit per seed.
 
     Parameters
@@ -45,7 +53,7 @@ def fit_relaxation(ds, law="knight", t_min=None, t_max=None, *, errors="coerce",
     t_min, t_max : float, optional
         Fit window on the run's ``time`` (inclusive; default: every output time).
     errors : {"coerce", "raise"}
-        Failed fits are data (``success = False``, NaN values, ``message``), or raise.
+        Failed fits are data (``success = False``, ``message``), or raise.
     variable : str, optional
         Variable to fit (default: the law's, ``"density"``).
     min_points, bound_tol, fit_kws, guess_kws
@@ -72,7 +80,7 @@ def fit_relaxation(ds, law="knight", t_min=None, t_max=None, *, errors="coerce",
     out["t_first"].attrs.update(long_name="first time fitted", units="1")
     out["t_last"].attrs.update(long_name="last time fitted", units="1")
     sel = ds["time"].values[keep]
-    window = {
+    window: dict[str, Any] = {
         "t_min": float(sel.min()) if sel.size else np.nan,
         "t_max": float(sel.max()) if sel.size else np.nan,
         "t_min_requested": "none" if t_min is None else float(t_min),
@@ -86,8 +94,11 @@ def fit_relaxation(ds, law="knight", t_min=None, t_max=None, *, errors="coerce",
     return out
 
 
-def fit_knight(ds, t_min=None, t_max=None, *, errors="coerce", variable="density",
-               min_points=None, bound_tol=1e-8, fit_kws=None, guess_kws=None):
+def fit_knight(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = None, *,
+               errors: Errors = "coerce", variable: str = "density",
+               min_points: int | None = None, bound_tol: float = 1e-8,
+               fit_kws: Mapping[str, Any] | None = None,
+               guess_kws: Mapping[str, Any] | None = None) -> xr.Dataset:
     """Fit the Knight law, Eq. (1), to ``density(time)`` of a run, one fit per seed.
 
     .. math:: \\rho(t) = \\rho_\\infty - \\frac{\\delta\\rho_\\infty}{1 + G \\ln(1 + t/\\tau)}
@@ -107,10 +118,13 @@ def fit_knight(ds, t_min=None, t_max=None, *, errors="coerce", variable="density
         recorded in the attributes ``t_min``, ``t_max`` and per seed in
         ``t_first``, ``t_last``.
     errors : {"coerce", "raise"}
-        ``"coerce"`` (default): a failed fit (too few points, NaN or constant data,
-        no convergence, no error bars, a parameter on its bound) gives
-        ``success = False``, NaN values and the reason in ``message``, and the other
-        seeds go on; ``"raise"``: raise :class:`~granlog.fit.FitError`.
+        ``"coerce"`` (default): a failed fit gives ``success = False`` and the reason
+        in ``message``, and the other seeds go on: NaN values when it did not run or
+        did not converge (too few points, NaN or constant data, no convergence);
+        lmfit's values kept, with ``identified = False``, when it converged but the
+        data do not identify its parameters (a standard error above the value, a
+        correlation above 0.9999 in magnitude, a parameter on its bound: see
+        :mod:`granlog.fit.identify`). ``"raise"``: raise :class:`~granlog.fit.FitError`.
     variable : str
         Variable fitted (default ``"density"``).
     min_points, bound_tol, fit_kws, guess_kws
@@ -122,8 +136,9 @@ def fit_knight(ds, t_min=None, t_max=None, *, errors="coerce", variable="density
         ``granlog_kind = "fit_knight"``, coordinates ``param`` = (rho_inf,
         delta_rho_inf, G, tau) and ``param2``; ``value``, ``stderr``, ``init_value``
         (seed, param); ``correl`` (seed, param, param2); ``chisqr``, ``redchi``,
-        ``aic``, ``bic``, ``ndata``, ``nfev``, ``success``, ``message``, ``report``,
-        ``t_first``, ``t_last`` (seed). Lazy when ``ds`` is dask-backed.
+        ``aic``, ``bic``, ``ndata``, ``nfev``, ``success``, ``identified``, ``message``,
+        ``report``, ``t_first``, ``t_last`` (seed). Only ``success`` fits are to be used
+        (``ensemble_summary`` does). Lazy when ``ds`` is dask-backed.
     """
     return fit_relaxation(ds, "knight", t_min, t_max, errors=errors, variable=variable,
                           min_points=min_points, bound_tol=bound_tol, fit_kws=fit_kws,

@@ -52,12 +52,16 @@ Decisions, written down once:
 from __future__ import annotations
 
 import itertools
+import math
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, cast
 
 import lmfit
 import numpy as np
+import numpy.typing as npt
 from scipy.special import expit
 
-from .core import Separable
+from .core import FloatArray, Separable, Terms
 
 __all__ = [
     "two_exponentials",
@@ -93,7 +97,8 @@ _TINY = 1e-12
 
 
 # ---------------------------------------------------------------------------- functions
-def two_exponentials(t, rho_inf=0.95, A1=0.05, tau1=1e2, A2=0.05, tau2=1e4):
+def two_exponentials(t: npt.ArrayLike, rho_inf: float = 0.95, A1: float = 0.05,
+                     tau1: float = 1e2, A2: float = 0.05, tau2: float = 1e4) -> FloatArray:
     """Sum of two exponential approaches (Barker and Mehta).
 
     ``rho(t) = rho_inf - A1 exp(-t/tau1) - A2 exp(-t/tau2)``.
@@ -113,7 +118,8 @@ def two_exponentials(t, rho_inf=0.95, A1=0.05, tau1=1e2, A2=0.05, tau2=1e4):
     return rho_inf - A1 * np.exp(-t / tau1) - A2 * np.exp(-t / tau2)
 
 
-def power_law(t, rho_inf=0.95, A=0.1, tau=1e3, p=0.5):
+def power_law(t: npt.ArrayLike, rho_inf: float = 0.95, A: float = 0.1, tau: float = 1e3,
+              p: float = 0.5) -> FloatArray:
     """Power-law approach to the final density.
 
     ``rho(t) = rho_inf - A (1 + t/tau)^(-p)``. Hong et al.'s diffusing voids give a
@@ -124,7 +130,8 @@ def power_law(t, rho_inf=0.95, A=0.1, tau=1e3, p=0.5):
     return rho_inf - A * (1.0 + t / tau) ** (-p)
 
 
-def stretched_exponential(t, rho_inf=0.95, A=0.1, tau=1e3, beta=0.5):
+def stretched_exponential(t: npt.ArrayLike, rho_inf: float = 0.95, A: float = 0.1,
+                          tau: float = 1e3, beta: float = 0.5) -> FloatArray:
     """Stretched exponential (Kohlrausch) approach (Philippe and Bideau).
 
     ``rho(t) = rho_inf - A exp(-(t/tau)^beta)``, ``0 < beta``.
@@ -133,7 +140,8 @@ def stretched_exponential(t, rho_inf=0.95, A=0.1, tau=1e3, beta=0.5):
     return rho_inf - A * np.exp(-((np.maximum(t, 0.0) / tau) ** beta))
 
 
-def asymptotic(t, c=5e-3, d=10.0, gamma=1.0):
+def asymptotic(t: npt.ArrayLike, c: float = 5e-3, d: float = 10.0,
+               gamma: float = 1.0) -> FloatArray:
     """The paper's asymptotic law Eq. (30).
 
     ``rho(t) = 1 - [1/(gamma ln d)] / [1 + ln(1 + c t/d) / ln d]``, which is the same
@@ -157,7 +165,8 @@ def asymptotic(t, c=5e-3, d=10.0, gamma=1.0):
         return 1.0 - 1.0 / (gamma * np.log(d + c * t))
 
 
-def asymptotic_to_knight(c, d, gamma):
+def asymptotic_to_knight(c: float | FloatArray, d: float | FloatArray,
+                         gamma: float | FloatArray) -> dict[str, Any]:
     """Eq. (30) in the parameters of Eq. (1).
 
     Returns ``dict(rho_inf=1, delta_rho_inf=1/(gamma ln d), G=1/ln d, tau=d/c)``.
@@ -167,7 +176,8 @@ def asymptotic_to_knight(c, d, gamma):
             "G": 1.0 / ln_d, "tau": d / c}
 
 
-def asymptotic_implicit(t, c=5e-3, d=10.0, gamma=1.0):
+def asymptotic_implicit(t: npt.ArrayLike, c: float = 5e-3, d: float = 10.0,
+                        gamma: float = 1.0) -> FloatArray:
     """The paper's Eq. (28) solved for rho: ``gamma (1-rho)^2 e^{1/(gamma (1-rho))} = c t + d``.
 
     With ``u = 1/(gamma (1 - rho))`` the equation reads ``e^u / (gamma u^2) = Y`` with
@@ -192,13 +202,14 @@ def asymptotic_implicit(t, c=5e-3, d=10.0, gamma=1.0):
     Y = c * t + d
     with np.errstate(invalid="ignore", divide="ignore"):
         arg = -1.0 / (2.0 * np.sqrt(gamma * np.maximum(Y, 0.0)))
-        arg = np.maximum(arg, -1.0 / np.e)
+        arg = np.maximum(arg, -1.0 / math.e)
         u = -2.0 * np.real(lambertw(arg, k=-1))
         u = np.where(np.isfinite(u), u, np.inf)
         return 1.0 - 1.0 / (gamma * u)
 
 
-def fermi_dirac(z, rho_0=0.9, mu=500.0, T=1.0):
+def fermi_dirac(z: npt.ArrayLike, rho_0: float = 0.9, mu: float = 500.0,
+                T: float = 1.0) -> FloatArray:
     """Generalised Fermi-Dirac profile (Hayakawa and Hong) over the whole column.
 
     ``rho(z) = rho_0 / (1 + exp((z - mu)/T))``: a smooth boundary layer of width ``T``
@@ -208,7 +219,8 @@ def fermi_dirac(z, rho_0=0.9, mu=500.0, T=1.0):
     return rho_0 * expit(-(z - mu) / T)
 
 
-def step_profile(z, rho_1=0.95, s=5e-4, beta=2.0, b=500.0):
+def step_profile(z: npt.ArrayLike, rho_1: float = 0.95, s: float = 5e-4, beta: float = 2.0,
+                 b: float = 500.0) -> FloatArray:
     """Eq. (14) holding Eq. (13) on the lattice: ``rho_1 - s (ln z)^beta`` below b, 0 above.
 
     ``b`` is the interface position, continuous: sites ``z <= floor(b)`` hold the
@@ -236,7 +248,7 @@ def step_profile(z, rho_1=0.95, s=5e-4, beta=2.0, b=500.0):
 # rho(t) = Phi(t; theta) @ c with the columns below. ``*_terms(t, *theta)`` returns
 # (f0, df0, Phi, dPhi) as :class:`granlog.fit.core.Separable` wants them, dPhi the
 # derivatives of the columns with respect to theta (n, m, q).
-def knight_terms(t, G, tau):
+def knight_terms(t: FloatArray, G: float, tau: float) -> Terms:
     """Eq. (1) as ``rho_inf * 1 + delta_rho_inf * (-1 / (1 + G ln(1 + t/tau)))``."""
     u = np.log1p(t / tau)
     f = 1.0 / (1.0 + G * u)
@@ -247,7 +259,7 @@ def knight_terms(t, G, tau):
     return None, None, Phi, dPhi
 
 
-def two_exponentials_terms(t, tau1, tau2):
+def two_exponentials_terms(t: FloatArray, tau1: float, tau2: float) -> Terms:
     """:func:`two_exponentials` as ``rho_inf - A1 e^{-t/tau1} - A2 e^{-t/tau2}``."""
     e1, e2 = np.exp(-t / tau1), np.exp(-t / tau2)
     Phi = np.stack([np.ones_like(t), -e1, -e2], axis=-1)
@@ -257,7 +269,7 @@ def two_exponentials_terms(t, tau1, tau2):
     return None, None, Phi, dPhi
 
 
-def power_law_terms(t, tau, p):
+def power_law_terms(t: FloatArray, tau: float, p: float) -> Terms:
     """:func:`power_law` as ``rho_inf * 1 + A * (-(1 + t/tau)^(-p))``."""
     w = np.log1p(t / tau)
     g = np.exp(-p * w)
@@ -268,7 +280,7 @@ def power_law_terms(t, tau, p):
     return None, None, Phi, dPhi
 
 
-def stretched_exponential_terms(t, tau, beta):
+def stretched_exponential_terms(t: FloatArray, tau: float, beta: float) -> Terms:
     """:func:`stretched_exponential` as ``rho_inf * 1 + A * (-exp(-(t/tau)^beta))``."""
     tp = np.maximum(t, 0.0)
     ln = np.log(np.where(tp > 0, tp, 1.0) / tau)
@@ -287,14 +299,14 @@ KNIGHT_SEPARABLE = Separable(nonlinear=("G", "tau"), linear=("rho_inf", "delta_r
 
 
 # ------------------------------------------------------------------------ guess helpers
-def _finite(x, y):
+def _finite(x: npt.ArrayLike, y: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     ok = np.isfinite(x) & np.isfinite(y)
     return x[ok], y[ok]
 
 
-def _time_grid(t, n=36):
+def _time_grid(t: FloatArray, n: int = 36) -> FloatArray:
     """Log-spaced candidate times spanning the data (a decade beyond each end)."""
     pos = t[t > 0]
     if pos.size == 0:
@@ -306,7 +318,12 @@ def _time_grid(t, n=36):
 _VARPRO_BATCH_ELEMENTS = 2_000_000
 
 
-def _varpro(y, grid, basis, ok=None):
+Basis = Callable[..., npt.ArrayLike]
+Accept = Callable[[FloatArray], npt.ArrayLike]
+
+
+def _varpro(y: FloatArray, grid: Iterable[Sequence[float]], basis: Basis,
+            ok: Accept | None = None) -> tuple[Sequence[float] | None, FloatArray | None]:
     """Best grid point of a variable-projection scan.
 
     For each tuple ``q`` of nonlinear parameters in ``grid``, the linear ones come from
@@ -324,7 +341,8 @@ def _varpro(y, grid, basis, ok=None):
     cols = [np.array([q[k] for q in grid], dtype=float) for k in range(len(grid[0]))]
     probe = np.asarray(basis(*[c[:1] for c in cols]))
     step = max(1, _VARPRO_BATCH_ELEMENTS // max(1, probe[0].size))
-    rss, coefs = [], []
+    rss: list[FloatArray] = []
+    coefs: list[FloatArray] = []
     for lo in range(0, len(grid), step):
         r, coef = _varpro_batch(y, [c[lo:lo + step] for c in cols], basis, ok)
         rss.append(r)
@@ -336,7 +354,8 @@ def _varpro(y, grid, basis, ok=None):
     return grid[k], coef[k]
 
 
-def _varpro_batch(y, cols, basis, ok):
+def _varpro_batch(y: FloatArray, cols: Sequence[FloatArray], basis: Basis,
+                  ok: Accept | None) -> tuple[FloatArray, FloatArray]:
     """Residuals (inf where rejected) and coefficients of a batch of grid points."""
     with np.errstate(all="ignore"):
         M = np.asarray(basis(*cols), dtype=float)
@@ -358,13 +377,13 @@ def _varpro_batch(y, cols, basis, ok):
     return np.where(good, r, np.inf), coef
 
 
-def _columns(n_grid, *cols):
+def _columns(n_grid: int, *cols: npt.ArrayLike) -> FloatArray:
     """Stack design-matrix columns, each (n,) or (g, n), into g matrices (g, n, m)."""
     n = np.shape(cols[0])[-1]
     return np.stack([np.broadcast_to(c, (n_grid, n)) for c in cols], axis=-1)
 
 
-def _rho_inf_start(y, coef0=None):
+def _rho_inf_start(y: FloatArray, coef0: float | None = None) -> float:
     """A starting final density: the least-squares one if physical, else just above max y."""
     top = float(np.max(y))
     if coef0 is not None and np.isfinite(coef0) and top <= coef0 <= 1.0:
@@ -372,12 +391,12 @@ def _rho_inf_start(y, coef0=None):
     return min(1.0 - 1e-6, top + 0.1 * (1.0 - top))
 
 
-def _physical(coef):
+def _physical(coef: FloatArray) -> npt.NDArray[np.bool_]:
     """rho_inf <= 1 and amplitudes >= 0 (``coef`` of shape (m,) or (m, g))."""
     return (coef[0] <= 1.0) & np.all(coef[1:] >= 0.0, axis=0)
 
 
-def _fallback_amplitude(y):
+def _fallback_amplitude(y: FloatArray) -> float:
     return max(float(np.max(y) - np.min(y)), 1e-6)
 
 
@@ -399,13 +418,15 @@ class RestartsMixin:
 
     restarts = RESTARTS
 
-    def fit(self, data, params=None, **kwargs):
-        best = super().fit(data, params, **kwargs)
+    def fit(self, data: npt.ArrayLike, params: Any = None, **kwargs: Any) -> Any:
+        """lmfit's ``Model.fit``, restarted from its end point while unconverged."""
+        fit = cast(Any, super()).fit  # the Model this is mixed into
+        best = fit(data, params, **kwargs)
         for _ in range(int(self.restarts)):
             if best.success and best.errorbars:
                 break
             try:
-                r = super().fit(data, best.params, **kwargs)
+                r = fit(data, best.params, **kwargs)
             except Exception:  # noqa: BLE001 (keep the result we have)
                 break
             better = r.chisqr < best.chisqr * (1.0 - 1e-9)
@@ -422,23 +443,24 @@ class _Law(RestartsMixin, lmfit.Model):
 
     _var = "t"
 
-    def __init__(self, func, independent_vars=None, prefix="", nan_policy="omit", **kwargs):
+    def __init__(self, func: Callable[..., Any], independent_vars: Sequence[str] | None = None,
+                 prefix: str = "", nan_policy: str = "omit", **kwargs: Any) -> None:
         kwargs.update({"prefix": prefix, "nan_policy": nan_policy,
-                       "independent_vars": independent_vars or [self._var]})
+                       "independent_vars": list(independent_vars or [self._var])})
         super().__init__(func, **kwargs)
         self._set_hints()
 
-    def _set_hints(self):  # pragma: no cover - overridden
+    def _set_hints(self) -> None:  # pragma: no cover - overridden
         pass
 
-    def _x(self, x, kwargs):
+    def _x(self, x: npt.ArrayLike | None, kwargs: dict[str, Any]) -> npt.ArrayLike:
         if x is None:
             x = kwargs.pop(self._var, None)
         if x is None:
             raise TypeError(f"guess() needs the independent variable {self._var!r}")
         return x
 
-    def _params(self, kwargs, **values):
+    def _params(self, kwargs: dict[str, Any], **values: float) -> Any:
         pars = self.make_params()
         for name, v in values.items():
             p = pars[self.prefix + name]
@@ -456,10 +478,10 @@ class _Law(RestartsMixin, lmfit.Model):
 class TwoExponentialsModel(_Law):
     """lmfit Model of :func:`two_exponentials`; ``guess`` keeps ``tau1 < tau2``."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__(two_exponentials, **kwargs)
 
-    def _set_hints(self):
+    def _set_hints(self) -> None:
         self.set_param_hint("rho_inf", min=0.0, max=1.0)
         for k in ("A1", "A2"):
             self.set_param_hint(k, min=0.0)
@@ -467,12 +489,12 @@ class TwoExponentialsModel(_Law):
             self.set_param_hint(k, min=_TINY)
 
     @staticmethod
-    def separable():
+    def separable() -> Separable:
         """The law as a :class:`~granlog.fit.core.Separable` (rho_inf, A1, A2 linear)."""
         return Separable(nonlinear=("tau1", "tau2"), linear=("rho_inf", "A1", "A2"),
                          terms=two_exponentials_terms)
 
-    def guess(self, data, t=None, **kwargs):
+    def guess(self, data: npt.ArrayLike, t: npt.ArrayLike | None = None, **kwargs: Any) -> Any:
         """Scan ``tau1 < tau2`` on a log grid; ``rho_inf``, ``A1``, ``A2`` by least squares."""
         t, y = _finite(self._x(t, kwargs), data)
         taus = _time_grid(t, 30)
@@ -483,7 +505,7 @@ class TwoExponentialsModel(_Law):
                                   -np.exp(-t / b[:, None])),
             ok=_physical,
         )
-        if q is None:
+        if q is None or coef is None:
             amp = _fallback_amplitude(y)
             return self._params(kwargs, rho_inf=_rho_inf_start(y), A1=amp / 2, A2=amp / 2,
                                 tau1=taus[len(taus) // 3], tau2=taus[2 * len(taus) // 3])
@@ -494,22 +516,22 @@ class TwoExponentialsModel(_Law):
 class PowerLawModel(_Law):
     """lmfit Model of :func:`power_law`."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__(power_law, **kwargs)
 
-    def _set_hints(self):
+    def _set_hints(self) -> None:
         self.set_param_hint("rho_inf", min=0.0, max=1.0)
         self.set_param_hint("A", min=0.0)
         self.set_param_hint("tau", min=_TINY)
         self.set_param_hint("p", min=1e-4, max=50.0)
 
     @staticmethod
-    def separable():
+    def separable() -> Separable:
         """The law as a :class:`~granlog.fit.core.Separable` (rho_inf, A linear)."""
         return Separable(nonlinear=("tau", "p"), linear=("rho_inf", "A"),
                          terms=power_law_terms)
 
-    def guess(self, data, t=None, **kwargs):
+    def guess(self, data: npt.ArrayLike, t: npt.ArrayLike | None = None, **kwargs: Any) -> Any:
         """Scan ``(tau, p)`` on a grid; ``rho_inf`` and ``A`` by least squares."""
         t, y = _finite(self._x(t, kwargs), data)
         grid = list(itertools.product(_time_grid(t, 30), np.logspace(-2, 1, 25)))
@@ -518,7 +540,7 @@ class PowerLawModel(_Law):
                                              -(1 + t / tau[:, None]) ** -p[:, None]),
             ok=_physical,
         )
-        if q is None:
+        if q is None or coef is None:
             return self._params(kwargs, rho_inf=_rho_inf_start(y), A=_fallback_amplitude(y),
                                 tau=np.median(t[t > 0]) if np.any(t > 0) else 1.0, p=0.5)
         return self._params(kwargs, rho_inf=coef[0], A=max(coef[1], 1e-9), tau=q[0], p=q[1])
@@ -527,22 +549,22 @@ class PowerLawModel(_Law):
 class StretchedExponentialModel(_Law):
     """lmfit Model of :func:`stretched_exponential`."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__(stretched_exponential, **kwargs)
 
-    def _set_hints(self):
+    def _set_hints(self) -> None:
         self.set_param_hint("rho_inf", min=0.0, max=1.0)
         self.set_param_hint("A", min=0.0)
         self.set_param_hint("tau", min=_TINY)
         self.set_param_hint("beta", min=1e-3, max=3.0)
 
     @staticmethod
-    def separable():
+    def separable() -> Separable:
         """The law as a :class:`~granlog.fit.core.Separable` (rho_inf, A linear)."""
         return Separable(nonlinear=("tau", "beta"), linear=("rho_inf", "A"),
                          terms=stretched_exponential_terms)
 
-    def guess(self, data, t=None, **kwargs):
+    def guess(self, data: npt.ArrayLike, t: npt.ArrayLike | None = None, **kwargs: Any) -> Any:
         """Scan ``(tau, beta)`` on a grid; ``rho_inf`` and ``A`` by least squares."""
         t, y = _finite(self._x(t, kwargs), data)
         tp = np.maximum(t, 0.0)
@@ -553,7 +575,7 @@ class StretchedExponentialModel(_Law):
                                        -np.exp(-((tp / tau[:, None]) ** beta[:, None]))),
             ok=_physical,
         )
-        if q is None:
+        if q is None or coef is None:
             return self._params(kwargs, rho_inf=_rho_inf_start(y), A=_fallback_amplitude(y),
                                 tau=np.median(t[t > 0]) if np.any(t > 0) else 1.0, beta=0.5)
         return self._params(kwargs, rho_inf=coef[0], A=max(coef[1], 1e-9), tau=q[0],
@@ -571,17 +593,18 @@ class AsymptoticModel(_Law):
         Fit ``gamma`` too (Eq. (30) becomes Eq. (1) with ``rho_inf = 1``).
     """
 
-    def __init__(self, gamma=1.0, free_gamma=False, **kwargs):
+    def __init__(self, gamma: float = 1.0, free_gamma: bool = False, **kwargs: Any) -> None:
         self.gamma = float(gamma)
         self.free_gamma = bool(free_gamma)
         super().__init__(asymptotic, **kwargs)
 
-    def _set_hints(self):
+    def _set_hints(self) -> None:
         self.set_param_hint("c", min=_TINY)
         self.set_param_hint("d", min=1.0 + 1e-9)
         self.set_param_hint("gamma", value=self.gamma, min=_TINY, vary=self.free_gamma)
 
-    def guess(self, data, t=None, gamma=None, **kwargs):
+    def guess(self, data: npt.ArrayLike, t: npt.ArrayLike | None = None,
+              gamma: float | None = None, **kwargs: Any) -> Any:
         """From ``u = 1/(gamma (1 - rho)) = ln(d + c t)``.
 
         ``exp(u)`` is linear in ``t`` under Eq. (30): a least-squares line through
@@ -597,12 +620,12 @@ class AsymptoticModel(_Law):
         return self._params(kwargs, **vals)
 
     @staticmethod
-    def _log_y(e, g):
+    def _log_y(e: FloatArray, g: float) -> FloatArray:
         """ln(c t + d) as a function of e = 1 - rho under Eq. (30)."""
         return 1.0 / (g * e)
 
     @staticmethod
-    def _d_min(g):
+    def _d_min(g: float) -> float:
         return 1.0
 
 
@@ -613,27 +636,29 @@ class ImplicitAsymptoticModel(AsymptoticModel):
     run's gamma; when ``free_gamma`` the bound is that of the starting gamma).
     """
 
-    def __init__(self, gamma=1.0, free_gamma=False, **kwargs):
+    def __init__(self, gamma: float = 1.0, free_gamma: bool = False, **kwargs: Any) -> None:
         self.gamma = float(gamma)
         self.free_gamma = bool(free_gamma)
         _Law.__init__(self, asymptotic_implicit, **kwargs)
 
-    def _set_hints(self):
+    def _set_hints(self) -> None:
         self.set_param_hint("c", min=_TINY)
         self.set_param_hint("d", min=self._d_min(self.gamma))
         self.set_param_hint("gamma", value=self.gamma, min=_TINY, vary=self.free_gamma)
 
     @staticmethod
-    def _log_y(e, g):
+    def _log_y(e: FloatArray, g: float) -> FloatArray:
         """ln(c t + d) as a function of e = 1 - rho under Eq. (28)."""
         return np.log(g) + 2.0 * np.log(e) + 1.0 / (g * e)
 
     @staticmethod
-    def _d_min(g):
-        return np.e**2 / (4.0 * g) * (1.0 + 1e-9)
+    def _d_min(g: float) -> float:
+        return math.e**2 / (4.0 * g) * (1.0 + 1e-9)
 
 
-def _guess_cd(t, y, g, log_y, func, d_min):
+def _guess_cd(t: FloatArray, y: FloatArray, g: float,
+              log_y: Callable[[FloatArray, float], FloatArray],
+              func: Callable[..., FloatArray], d_min: float) -> tuple[float, float]:
     """(c, d) of Eq. (28)/(30) from the data: ``ln(c t + d) = log_y(1 - rho)``.
 
     For each ``tau = d/c`` on a log grid, ``ln d = mean(log_y - ln(1 + t/tau))``; the
@@ -641,7 +666,9 @@ def _guess_cd(t, y, g, log_y, func, d_min):
     """
     with np.errstate(all="ignore"):
         ly = log_y(np.clip(1.0 - y, 1e-300, None), g)
-    best, c, d = np.inf, None, None
+    best = np.inf
+    c: float | None = None
+    d: float | None = None
     for tau in _time_grid(t, 60):
         ln_d = float(np.mean(ly - np.log1p(t / tau)))
         if not np.isfinite(ln_d):
@@ -651,8 +678,8 @@ def _guess_cd(t, y, g, log_y, func, d_min):
             r = float(np.sum((func(t, dd / tau, dd, g) - y) ** 2))
         if r < best:
             best, c, d = r, dd / tau, dd
-    if c is None:
-        c, d = 1e-3, max(np.e, d_min * 2)
+    if c is None or d is None:
+        return 1e-3, max(math.e, d_min * 2)
     return c, d
 
 
@@ -662,15 +689,15 @@ class FermiDiracModel(_Law):
 
     _var = "z"
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__(fermi_dirac, **kwargs)
 
-    def _set_hints(self):
+    def _set_hints(self) -> None:
         self.set_param_hint("rho_0", min=0.0, max=1.0)
         self.set_param_hint("mu", min=0.0)
         self.set_param_hint("T", min=1e-3)
 
-    def guess(self, data, z=None, **kwargs):
+    def guess(self, data: npt.ArrayLike, z: npt.ArrayLike | None = None, **kwargs: Any) -> Any:
         """``rho_0`` the bulk density, ``mu`` where the profile falls to rho_0/2, ``T = 1``."""
         z, y = _finite(self._x(z, kwargs), data)
         top = float(np.max(y)) if y.size else 1.0
@@ -694,16 +721,16 @@ class StepProfileModel(_Law):
     _var = "z"
     threshold = 1e-6
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__(step_profile, **kwargs)
 
-    def _set_hints(self):
+    def _set_hints(self) -> None:
         self.set_param_hint("rho_1", min=0.0, max=1.0)
         self.set_param_hint("s", min=0.0)
         self.set_param_hint("beta", min=1e-3, max=10.0)
         self.set_param_hint("b", min=0.0)
 
-    def guess(self, data, z=None, **kwargs):
+    def guess(self, data: npt.ArrayLike, z: npt.ArrayLike | None = None, **kwargs: Any) -> Any:
         """A scan of ``beta`` with ``rho_1`` and ``s`` by least squares on the bulk
         (sites 2 .. top - 3, the top being the top-most occupied site), then ``b`` from
         the filling of the top site: ``b = top - 1 + rho(top) / rho_p(top)``."""
@@ -721,7 +748,7 @@ class StepProfileModel(_Law):
             lambda beta: _columns(beta.size, np.ones_like(zi), -(lz ** beta[:, None])),
             ok=lambda cf: (cf[0] <= 1.0) & (cf[1] >= 0.0),
         )
-        if q is None:
+        if q is None or coef is None:
             rho_1, s_, beta = (float(np.max(yi)) if yi.size else 0.5), 1e-6, 1.0
         else:
             rho_1, s_, beta = coef[0], max(coef[1], 1e-12), q[0]
@@ -732,7 +759,7 @@ class StepProfileModel(_Law):
 
 
 # ------------------------------------------------------------------------ registry
-def _register():
+def _register() -> None:
     """Add the competing laws to :data:`granlog.fit.registry.LAWS` (idempotent)."""
     from .registry import LAWS, Law, register_law
 

@@ -18,11 +18,16 @@ by least squares (variable projection), taking the best point of the grid.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 from lmfit import Model
 from lmfit.models import COMMON_INIT_DOC, update_param_vals
 
 from ..errors import SceneError
+from .core import FloatArray
 
 __all__ = [
     "knight",
@@ -39,7 +44,8 @@ TAU_MIN = 1e-12
 BETA_MAX = 50.0
 
 
-def knight(t, rho_inf=1.0, delta_rho_inf=0.1, G=1.0, tau=1.0):
+def knight(t: npt.ArrayLike, rho_inf: float = 1.0, delta_rho_inf: float = 0.1, G: float = 1.0,
+           tau: float = 1.0) -> FloatArray:
     """The Knight law, Eq. (1) of the paper.
 
     .. math:: \\rho(t) = \\rho_\\infty - \\frac{\\delta\\rho_\\infty}{1 + G \\ln(1 + t/\\tau)}
@@ -63,10 +69,12 @@ def knight(t, rho_inf=1.0, delta_rho_inf=0.1, G=1.0, tau=1.0):
         rho(t), float64.
     """
     t = np.asarray(t, dtype=np.float64)
-    return rho_inf - delta_rho_inf / (1.0 + G * np.log1p(t / tau))
+    out: FloatArray = rho_inf - delta_rho_inf / (1.0 + G * np.log1p(t / tau))
+    return out
 
 
-def profile_law(z, rho_1=1.0, s=1e-3, beta=1.0):
+def profile_law(z: npt.ArrayLike, rho_1: float = 1.0, s: float = 1e-3,
+                beta: float = 1.0) -> FloatArray:
     """The profile of the particle phase, Eq. (13) of the paper.
 
     .. math:: \\rho_p(z) = \\rho_1 - s\\,(\\ln z)^\\beta
@@ -88,10 +96,11 @@ def profile_law(z, rho_1=1.0, s=1e-3, beta=1.0):
         rho_p(z), float64.
     """
     z = np.asarray(z, dtype=np.float64)
-    return rho_1 - s * np.log(z) ** beta
+    out: FloatArray = rho_1 - s * np.log(z) ** beta
+    return out
 
 
-def _linear_lsq(basis, y):
+def _linear_lsq(basis: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Least squares y ~ a + b * basis along the last axis; returns (a, b, sse).
 
     ``basis`` has shape (..., n); ``y`` shape (n,). Degenerate bases get sse = inf.
@@ -119,7 +128,8 @@ class KnightModel(Model):
     The independent variable is ``t``.
     """
 
-    def __init__(self, independent_vars=("t",), prefix="", nan_policy="raise", **kwargs):
+    def __init__(self, independent_vars: Sequence[str] = ("t",), prefix: str = "",
+                 nan_policy: str = "raise", **kwargs: Any) -> None:
         kwargs.update({"prefix": prefix, "nan_policy": nan_policy,
                        "independent_vars": list(independent_vars)})
         super().__init__(knight, **kwargs)
@@ -128,7 +138,8 @@ class KnightModel(Model):
 
     __init__.__doc__ = COMMON_INIT_DOC
 
-    def guess(self, data, t=None, *, n_grid=25, **kwargs):
+    def guess(self, data: npt.ArrayLike, t: npt.ArrayLike | None = None, *, n_grid: int = 25,
+              **kwargs: Any) -> Any:
         """Starting values from the data alone (variable projection on a grid).
 
         For fixed (G, tau), Eq. (1) is linear in (rho_inf, delta_rho_inf). ``tau`` is
@@ -187,7 +198,8 @@ class ProfileModel(Model):
     The independent variable is ``z``.
     """
 
-    def __init__(self, independent_vars=("z",), prefix="", nan_policy="raise", **kwargs):
+    def __init__(self, independent_vars: Sequence[str] = ("z",), prefix: str = "",
+                 nan_policy: str = "raise", **kwargs: Any) -> None:
         kwargs.update({"prefix": prefix, "nan_policy": nan_policy,
                        "independent_vars": list(independent_vars)})
         super().__init__(profile_law, **kwargs)
@@ -196,7 +208,8 @@ class ProfileModel(Model):
 
     __init__.__doc__ = COMMON_INIT_DOC
 
-    def guess(self, data, z=None, *, n_grid=61, **kwargs):
+    def guess(self, data: npt.ArrayLike, z: npt.ArrayLike | None = None, *, n_grid: int = 61,
+              **kwargs: Any) -> Any:
         """Starting values from the data alone (variable projection on a grid of beta).
 
         For fixed beta, Eq. (13) is linear in (rho_1, s): ``beta`` is scanned

@@ -26,13 +26,18 @@ scene's ``interface_threshold``). Both choices are attributes of the fit dataset
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
+import xarray as xr
 
 from .._checks import check_int
 from ..errors import SceneError
 from .attrs import fit_attrs
-from .core import fit_along
-from .registry import get_law
+from .core import Errors, fit_along
+from .registry import Law, get_law
 
 __all__ = ["fit_profile", "profile_sites", "select_times", "Z_MIN", "TOP_EXCLUDE"]
 
@@ -42,7 +47,7 @@ Z_MIN = 2
 TOP_EXCLUDE = 3
 
 
-def select_times(ds, times):
+def select_times(ds: xr.Dataset, times: npt.ArrayLike | None) -> xr.Dataset:
     """``ds`` at the output times ``times`` (exact match; None: every time)."""
     if times is None:
         return ds
@@ -58,7 +63,8 @@ def select_times(ds, times):
     return ds.sel(time=want)
 
 
-def profile_sites(ds, *, sites="particle", z_min=Z_MIN, top_exclude=TOP_EXCLUDE):
+def profile_sites(ds: xr.Dataset, *, sites: str = "particle", z_min: int = Z_MIN,
+                  top_exclude: int = TOP_EXCLUDE) -> xr.DataArray:
     """Boolean mask over (..., time, z) of the sites fitted (see the module docstring).
 
     ``sites = "particle"``: z_min <= z <= interface - top_exclude; ``"column"``: every
@@ -71,9 +77,11 @@ def profile_sites(ds, *, sites="particle", z_min=Z_MIN, top_exclude=TOP_EXCLUDE)
     return mask
 
 
-def fit_profile(ds, times=None, *, law="profile", z_min=Z_MIN, top_exclude=TOP_EXCLUDE,
-                errors="coerce", min_points=None, bound_tol=1e-8, fit_kws=None,
-                guess_kws=None):
+def fit_profile(ds: xr.Dataset, times: npt.ArrayLike | None = None, *,
+                law: str | Law = "profile", z_min: int = Z_MIN, top_exclude: int = TOP_EXCLUDE,
+                errors: Errors = "coerce", min_points: int | None = None,
+                bound_tol: float = 1e-8, fit_kws: Mapping[str, Any] | None = None,
+                guess_kws: Mapping[str, Any] | None = None) -> xr.Dataset:
     """Fit Eq. (13) to the particle-phase profile rho(z), one fit per (seed, time).
 
     .. math:: \\rho_p(z) = \\rho_1 - s\\,(\\ln z)^\\beta, \\qquad z_{min} \\le z \\le b - k
@@ -93,7 +101,8 @@ def fit_profile(ds, times=None, *, law="profile", z_min=Z_MIN, top_exclude=TOP_E
         Sites left out at the top of the particle phase: ``k = top_exclude``, the
         fit ends at z = b - k (default 3: the interface site and two below it).
     errors : {"coerce", "raise"}
-        Failed fits are data (``success = False``, NaN values, ``message``), or raise.
+        Failed fits are data (``success = False``, ``message``; see
+        :func:`granlog.fit_knight`), or raise.
     min_points, bound_tol, fit_kws, guess_kws
         See :func:`granlog.fit.core.fit_slice`.
 
@@ -102,8 +111,8 @@ def fit_profile(ds, times=None, *, law="profile", z_min=Z_MIN, top_exclude=TOP_E
     xarray.Dataset
         ``granlog_kind = "fit_profile"``, dims (seed, time, param) (plus any sweep
         dimension); ``value``, ``stderr``, ``init_value``, ``correl``, ``chisqr``,
-        ``redchi``, ``aic``, ``bic``, ``ndata``, ``nfev``, ``success``, ``message``,
-        ``report``, the sites fitted ``z_first``, ``z_last`` and the run's
+        ``redchi``, ``aic``, ``bic``, ``ndata``, ``nfev``, ``success``, ``identified``,
+        ``message``, ``report``, the sites fitted ``z_first``, ``z_last`` and the run's
         ``interface``. Lazy when ``ds`` is dask-backed.
     """
     law = get_law(law, kind="profile")
@@ -132,7 +141,7 @@ def fit_profile(ds, times=None, *, law="profile", z_min=Z_MIN, top_exclude=TOP_E
         out["interface"] = sub["interface"].astype(np.int64)
     if "time" in out.coords:
         out["time"].attrs.update(sub["time"].attrs)
-    window = {
+    window: dict[str, Any] = {
         "sites": law.sites,
         "z_min": z_min,
         "top_exclude": top_exclude,

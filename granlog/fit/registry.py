@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from ..errors import SceneError
 
@@ -48,14 +49,14 @@ class Law:
 
     name: str
     kind: str
-    model: Callable
+    model: Callable[[], Any]
     equation: str
     expression: str
     variable: str = "density"
     sites: str = "particle"
     archive_kind: str | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"law {self.name!r}: kind = {self.kind!r}, allowed {KINDS}")
         if self.sites not in ("particle", "column"):
@@ -63,11 +64,11 @@ class Law:
                              "'particle' or 'column'")
 
     @property
-    def kind_attr(self):
+    def kind_attr(self) -> str:
         """The ``granlog_kind`` attribute of this law's fit datasets."""
         return self.archive_kind or f"fit_{self.name}"
 
-    def make_model(self):
+    def make_model(self) -> Any:
         """A fresh lmfit Model of the law."""
         return self.model()
 
@@ -76,7 +77,7 @@ class Law:
 LAWS: dict[str, Law] = {}
 
 
-def register_law(law, *, replace=False):
+def register_law(law: Law, *, replace: bool = False) -> Law:
     """Add ``law`` to :data:`LAWS` (``replace=True`` to overwrite a name)."""
     if not isinstance(law, Law):
         raise TypeError(f"register_law expects a Law, got {type(law).__name__}")
@@ -86,7 +87,7 @@ def register_law(law, *, replace=False):
     return law
 
 
-def get_law(name, kind=None):
+def get_law(name: str | Law, kind: str | None = None) -> Law:
     """The registered law called ``name`` (checked to be of ``kind`` when given)."""
     if isinstance(name, Law):
         law = name
@@ -101,13 +102,13 @@ def get_law(name, kind=None):
     return law
 
 
-def _knight_model():
+def _knight_model() -> Any:
     from .models import KnightModel  # lmfit is imported on first use only
 
     return KnightModel()
 
 
-def _profile_model():
+def _profile_model() -> Any:
     from .models import ProfileModel
 
     return ProfileModel()

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Hashable, Iterator
+from typing import Any, Literal
 
 import numpy as np
+import xarray as xr
 
 __all__ = ["format_value", "fit_rows", "fit_table", "summary_table", "text_report"]
 
 
-def format_value(value, error=None, *, digits=2):
+def format_value(value: float | None, error: float | None = None, *, digits: int = 2) -> str:
     """``value +/- error`` rounded at the error's ``digits`` significant digits.
 
     Without a (finite, positive) error the value is given to 6 significant digits;
@@ -29,7 +32,8 @@ def format_value(value, error=None, *, digits=2):
     return f"{value:.{dec}f} ± {error:.{dec}f}"
 
 
-def _labels(ds, var="success"):
+def _labels(ds: xr.Dataset, var: str = "success"
+            ) -> Iterator[tuple[tuple[int, ...], dict[Hashable, Any]]]:
     dims = ds[var].dims
     shape = ds[var].shape
     for pos in np.ndindex(*shape):
@@ -38,28 +42,33 @@ def _labels(ds, var="success"):
         yield pos, label
 
 
-def fit_rows(fits):
+def fit_rows(fits: xr.Dataset) -> list[dict[str, str]]:
     """One dict per fit slice: its coordinates, ``value +/- stderr`` per parameter, redchi,
-    success and (for failures) the message."""
+    success and (for failures) the message.
+
+    A fit that converged without identifying its parameters shows its values, with
+    success "no (not identified)" and the reasons in the message."""
     params = [str(p) for p in fits["param"].values]
     val = fits["value"].transpose(..., "param").values
     err = fits["stderr"].transpose(..., "param").values
     rows = []
     for pos, label in _labels(fits):
-        row = {k: (f"{v:g}" if isinstance(v, float) else str(v)) for k, v in label.items()}
+        row = {str(k): (f"{v:g}" if isinstance(v, float) else str(v))
+               for k, v in label.items()}
         for k, p in enumerate(params):
             row[p] = format_value(val[pos + (k,)], err[pos + (k,)])
         row["redchi"] = f"{float(fits['redchi'].values[pos]):.3g}"
         ok = bool(fits["success"].values[pos])
-        row["success"] = "yes" if ok else "no"
+        unidentified = not ok and bool(np.all(np.isfinite(val[pos])))
+        row["success"] = "yes" if ok else ("no (not identified)" if unidentified else "no")
         if not ok:
             row["message"] = str(fits["message"].values[pos])
         rows.append(row)
     return rows
 
 
-def _table(rows, fmt):
-    cols = []
+def _table(rows: list[dict[str, str]], fmt: str) -> str:
+    cols: list[str] = []
     for r in rows:
         cols += [c for c in r if c not in cols]
     cells = [[r.get(c, "") for c in cols] for r in rows]
@@ -74,22 +83,23 @@ def _table(rows, fmt):
     return "\n".join(lines)
 
 
-def fit_table(fits, *, fmt="text"):
+def fit_table(fits: xr.Dataset, *, fmt: Literal["text", "markdown"] = "text") -> str:
     """A table (``fmt = "text"`` or ``"markdown"``) of every fit of ``fits``."""
     return _table(fit_rows(fits), fmt)
 
 
-def summary_table(summary, *, fmt="text"):
+def summary_table(summary: xr.Dataset, *, fmt: Literal["text", "markdown"] = "text") -> str:
     """Table of an :func:`~granlog.fit.ensemble_summary`: mean +/- sem, std, and the fit
     of the averaged data, one row per parameter (per index of any kept dimension)."""
-    rows = []
+    rows: list[dict[str, str]] = []
     keep = [d for d in summary["mean_value"].dims if d != "param"]
     sub = summary["mean_value"].transpose(*keep, "param")
     for pos in np.ndindex(*sub.shape[:-1]):
         label = {d: summary[d].values[i].item() for d, i in zip(keep, pos, strict=True)}
         for k, p in enumerate(summary["param"].values):
-            idx = dict(zip(keep, pos, strict=True), param=k)
-            row = {d: f"{v:g}" if isinstance(v, float) else str(v) for d, v in label.items()}
+            idx: dict[Hashable, int] = {**dict(zip(keep, pos, strict=True)), "param": k}
+            row = {str(d): f"{v:g}" if isinstance(v, float) else str(v)
+                   for d, v in label.items()}
             row["param"] = str(p)
             m = float(summary["mean_value"].isel(idx))
             s = float(summary["sem_value"].isel(idx))
@@ -105,7 +115,8 @@ def summary_table(summary, *, fmt="text"):
     return _table(rows, fmt)
 
 
-def text_report(fits, summary=None, *, reports=True):
+def text_report(fits: xr.Dataset, summary: xr.Dataset | None = None, *,
+                reports: bool = True) -> str:
     """Plain-text report of a fit dataset: what was fitted, the table, the ensemble
     summary, and lmfit's report of every fit."""
     a = fits.attrs

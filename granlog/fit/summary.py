@@ -4,7 +4,8 @@ Two views of the same ensemble, side by side:
 
 * the statistics of the per-seed fits: mean, standard deviation (ddof = 1) and
   standard error of the mean (std / sqrt(n)) of every parameter over the seeds whose
-  fit succeeded;
+  fit succeeded (``success``: converged and identified; the values that a fit which
+  did not identify its parameters keeps are left out);
 * a fit of the seed-averaged data (the average ``density(time)`` at each time since
   the origin, or the average profile ``rho(z)`` below the lowest interface of the
   seeds) with the same law, window and sites.
@@ -27,7 +28,7 @@ from .registry import get_law
 __all__ = ["ensemble_summary", "mean_curve_fit"]
 
 
-def _stats(fits, dim):
+def _stats(fits: xr.Dataset, dim: str) -> dict[str, xr.DataArray]:
     ok = fits["success"]
     v = fits["value"].where(ok)
     with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -44,7 +45,7 @@ def _stats(fits, dim):
             "n_success": n.astype(np.int64)}
 
 
-def mean_curve_fit(fits, run, *, dim="seed"):
+def mean_curve_fit(fits: xr.Dataset, run: xr.Dataset, *, dim: str = "seed") -> xr.Dataset:
     """Fit the ``dim``-averaged data of ``run`` with the law, window and sites of ``fits``.
 
     Relaxation laws: the average of the fitted variable over ``dim`` at each time,
@@ -75,7 +76,8 @@ def mean_curve_fit(fits, run, *, dim="seed"):
                        z_min=int(fits.attrs["z_min"]), top_exclude=int(fits.attrs["top_exclude"]))
 
 
-def ensemble_summary(fits, run=None, *, dim="seed"):
+def ensemble_summary(fits: xr.Dataset, run: xr.Dataset | None = None, *,
+                     dim: str = "seed") -> xr.Dataset:
     """Ensemble statistics of per-seed fits, and optionally a fit of the mean curve.
 
     Parameters
@@ -93,11 +95,13 @@ def ensemble_summary(fits, run=None, *, dim="seed"):
     Returns
     -------
     xarray.Dataset
-        ``mean_value``, ``std_value``, ``sem_value`` (..., param), ``n_success`` and
-        ``n_fits``; with
-        ``run``: ``mean_curve_value``, ``mean_curve_stderr`` (..., param),
-        ``mean_curve_success``, ``mean_curve_redchi``, ``mean_curve_message``,
-        ``mean_curve_report``. Attributes: those of ``fits``, with
+        ``mean_value``, ``std_value``, ``sem_value`` (..., param) over the fits with
+        ``success`` only, ``n_success`` and ``n_fits``; with ``run``:
+        ``mean_curve_value``, ``mean_curve_stderr`` (..., param),
+        ``mean_curve_success``, ``mean_curve_identified``, ``mean_curve_redchi``,
+        ``mean_curve_message``, ``mean_curve_report`` (the values of a mean-curve fit
+        that converged without identifying its parameters are kept, with
+        ``mean_curve_success = False``, as in the fit datasets). Attributes: those of ``fits``, with
         ``granlog_kind = "fit_summary"`` and ``summary_dim``.
     """
     if dim not in fits.dims:
@@ -107,7 +111,8 @@ def ensemble_summary(fits, run=None, *, dim="seed"):
                                  attrs={"long_name": f"number of fits over {dim}"})
     if run is not None:
         mc = mean_curve_fit(fits, run, dim=dim)
-        for name in ("value", "stderr", "success", "redchi", "message", "report"):
+        for name in ("value", "stderr", "success", "identified", "redchi", "message",
+                     "report"):
             out[f"mean_curve_{name}"] = mc[name]
             out[f"mean_curve_{name}"].attrs.update(mc[name].attrs)
             out[f"mean_curve_{name}"].attrs["long_name"] = (
