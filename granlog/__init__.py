@@ -30,6 +30,7 @@ _EXPORTS: dict[str, str] = {
     "fit_profile": "granlog.fit.profile",
     "ensemble_summary": "granlog.fit.summary",
     "compare_laws": "granlog.fit.compare",
+    "model_result": "granlog.fit.interop",
     "GranlogError": "granlog.errors",
     "SceneError": "granlog.errors",
     "ArchiveError": "granlog.errors",
@@ -60,6 +61,7 @@ __all__ = [
     "ensemble_summary",
     "FitError",
     "compare_laws",
+    "model_result",
     "GranlogError",
     "SolverError",
     "ExecutionError",
@@ -95,6 +97,7 @@ if TYPE_CHECKING:  # the names, for type checkers and IDEs
         UnstableRunError,
     )
     from .fit.compare import compare_laws
+    from .fit.interop import model_result
     from .fit.knight import fit_knight
     from .fit.profile import fit_profile
     from .fit.summary import ensemble_summary

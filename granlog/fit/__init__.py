@@ -5,7 +5,9 @@
 * :mod:`~granlog.fit.registry`: laws by name (add competing laws here);
 * :mod:`~granlog.fit.core`: the generic per-slice fit mapped with Dask;
 * :mod:`~granlog.fit.knight`, :mod:`~granlog.fit.profile`: the fits of the data contract;
-* :mod:`~granlog.fit.summary`: ensemble statistics across seeds.
+* :mod:`~granlog.fit.summary`: ensemble statistics across seeds;
+* :mod:`~granlog.fit.identify`: when a fit's parameters count as identified;
+* :mod:`~granlog.fit.interop`: an archived fit as an lmfit ``ModelResult``.
 
 See docs/fitting.md.
 """
@@ -27,6 +29,10 @@ def __getattr__(name: str) -> Any:
         from . import models
 
         return getattr(models, name)
+    if name == "model_result":
+        from . import interop
+
+        return interop.model_result
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -44,4 +50,5 @@ __all__ = [
     "fit_relaxation",
     "fit_profile",
     "ensemble_summary",
+    "model_result",
 ]
