@@ -22,11 +22,14 @@ only: compare within a window, never across windows.
 Which fits are ranked
 ---------------------
 Every fit whose chi-square is finite is ranked, also those flagged ``success =
-False`` by the core (no convergence, no error bars, a parameter on its bound): their
-``value`` is NaN (data contract) but their AIC is that of the point where the
-optimiser stopped, an upper bound of the law's best. A flagged law that wins, wins; a
-flagged law that loses loses by at most its ``delta_aic``. ``message`` says why each
-fit was flagged; the ensemble verdict counts the flagged fits per law.
+False`` by the core: a fit that did not converge (its ``value`` is NaN, data contract)
+or whose parameters the window does not identify (``identified = False``: a standard
+error above the value, a correlation above 0.9999 in magnitude, a parameter on its
+bound; its ``value`` is lmfit's, kept). Their AIC is that of the point where the
+optimiser stopped (``endpoint``), an upper bound of the law's best. A flagged law that
+wins, wins; a flagged law that loses loses by at most its ``delta_aic``. ``message``
+says why each fit was flagged; the ensemble verdict counts the flagged fits per law
+(``n_flagged``).
 """
 
 from __future__ import annotations
@@ -425,7 +428,7 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
         (union of the laws' parameters; ``has_param(law, param)`` says which belong to
         which law), ``param2``. Per fit: ``value``, ``stderr``, ``init_value``,
         ``correl``, ``chisqr``, ``redchi``, ``ndata``, ``nfev``, ``success``,
-        ``message``, ``report``, ``aic``, ``bic``, ``rms``, ``delta_aic``,
+        ``identified``, ``message``, ``report``, ``aic``, ``bic``, ``rms``, ``delta_aic``,
         ``delta_bic``, ``t_first``/``t_last`` (or ``z_first``/``z_last``); per
         window and seed ``best_aic``, ``best_bic``, ``margin_aic``, ``margin_bic``;
         the ensemble verdict ``wins_aic``, ``wins_bic``, ``delta_aic_median``
@@ -612,8 +615,8 @@ def _endpoints(res: xr.Dataset) -> xr.Dataset:
     """``endpoint``: where the optimiser stopped, for every fit that ran.
 
     Equal to ``value`` for successful fits; for flagged fits with a finite chi-square
-    (whose ``value`` is NaN by the data contract) the parameters lmfit ended on (the
-    point their AIC belongs to), recorded by the fits themselves; NaN otherwise.
+    (whose ``value`` is NaN when they did not converge) the parameters lmfit ended on
+    (the point their AIC belongs to), recorded by the fits themselves; NaN otherwise.
     """
     ran = np.isfinite(res["chisqr"])
     res["endpoint"] = res["endpoint"].where(ran, res["value"])

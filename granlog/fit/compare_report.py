@@ -139,8 +139,10 @@ def compare_report_section(ds: xr.Dataset, *, result: xr.Dataset | None = None,
         "of the run (unweighted least squares, `granlog.compare_laws`); ranked by AIC = "
         "n ln(RSS/n) + 2k and BIC = n ln(RSS/n) + k ln n within each window. The data "
         "are deterministic, so dAIC/(2n) is the log of an RMS ratio, not a "
-        "significance. Flagged fits (no convergence, no error bars, a parameter on its "
-        "bound) are still ranked at the point where the optimiser stopped.\n")
+        "significance. Flagged fits (no convergence, or parameters the window does "
+        "not identify: a standard error above the value, a correlation above 0.9999, a "
+        "parameter on its bound) are still ranked at the point where the optimiser "
+        "stopped.\n")
     lines.append("Verdict (AIC):\n")
     lines += [f"- {v}" for v in res.attrs["verdict_aic"].splitlines()]
     lines.append("")

@@ -197,6 +197,17 @@ def profile_variants(ds: xr.Dataset, times: tuple[float, ...] | list[float],
     return out
 
 
+def _fits_ok(fits: xr.Dataset) -> str:
+    """``"n/N"`` successful fits, and how many converged without identifying their
+    parameters (``identified = False``: left out of the means, like any failure)."""
+    ok = fits["success"]
+    cell = f"{int(ok.sum())}/{ok.size}"
+    kept = (~ok & fits["value"].notnull().all("param")).sum()
+    if int(kept):
+        cell += f" ({int(kept)} not identified)"
+    return cell
+
+
 def _profile_variants_table(variants: Variants, ref: dict[float, dict[str, float]]) -> str:
     lines = ["| t | sites | rho_1 | s | beta | fits ok |", "|---|---|---|---|---|---|"]
     first = next(iter(variants.values()))[0]
@@ -209,9 +220,8 @@ def _profile_variants_table(variants: Variants, ref: dict[float, dict[str, float
             cells = [format_value(float(summ["mean_value"].sel(time=t, param=p)),
                                   float(summ["sem_value"].sel(time=t, param=p)))
                      for p in ("rho_1", "s", "beta")]
-            ok = fits["success"].sel(time=t)
             lines.append(f"| {t:g} | {fits.attrs['site_rule']} | " + " | ".join(cells)
-                         + f" | {int(ok.sum())}/{ok.size} |")
+                         + f" | {_fits_ok(fits.sel(time=t))} |")
     return "\n".join(lines)
 
 
@@ -221,6 +231,7 @@ def _rel(a: float, b: float) -> float:
 
 def _fig2_table(fits: xr.Dataset, summary: xr.Dataset, ref: dict[str, float]) -> str:
     v0 = fits.isel(seed=0)
+    flag0 = "" if bool(v0["success"]) else " (not a success: see fits.txt)"
     lines = [
         f"| parameter | paper | mean ± sem over {int(summary['n_fits'])} seeds | seed std | "
         "fit of the seed-averaged curve | seed "
@@ -234,7 +245,7 @@ def _fig2_table(fits: xr.Dataset, summary: xr.Dataset, ref: dict[str, float]) ->
             f"| {p} | {ref[p]:.6g} | {format_value(m, s)} | "
             f"{float(summary['std_value'][k]):.3g} | "
             f"{format_value(float(summary['mean_curve_value'][k]), float(summary['mean_curve_stderr'][k]))} | "  # noqa: E501
-            f"{format_value(float(v0['value'][k]), float(v0['stderr'][k]))} | "
+            f"{format_value(float(v0['value'][k]), float(v0['stderr'][k]))}{flag0} | "
             f"{100 * _rel(m, ref[p]):+.2f} % |")
     return "\n".join(lines)
 
@@ -247,8 +258,7 @@ def _variants_table(variants: Variants, ref: dict[str, float]) -> str:
     for label, (fits, summ) in variants.items():
         cells = [format_value(float(summ["mean_value"].sel(param=p)),
                               float(summ["sem_value"].sel(param=p))) for p in params]
-        lines.append(f"| {label} | " + " | ".join(cells)
-                     + f" | {int(fits['success'].sum())}/{fits['success'].size} |")
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {_fits_ok(fits)} |")
     return "\n".join(lines)
 
 
