@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import solve
 
+import granlog
 from granlog import ExecutionError, Scene, SceneError
 from granlog.solvers import auto
 
@@ -101,3 +102,73 @@ def test_errors_floored_at_reference_agreement():
     assert auto.pick_solver(1e-9, table=table)["rtol"] == 1e-6  # error 1e-10, floored
     with pytest.raises(SceneError, match="reference uncertainty"):
         auto.pick_solver(5e-10, table=table)
+
+
+# --------------------------------------------------------------------- honest errors
+def _eq9_reference(scene):
+    """Eq. (9) by scipy's Radau at a tight tolerance, from granlog's NumPy flux (no kernel)."""
+    from scipy.integrate import solve_ivp
+
+    from granlog.initial import initial_profiles
+    from granlog.mobility import flux
+
+    rho0 = initial_profiles(scene)
+    times = scene.output_times()
+    out = []
+    for y0 in rho0:
+        def rhs(t, y):
+            F = flux(np.clip(y, 0.0, 1.0), scene.gamma, scene.mobility)
+            return scene.D * (F[1:] - F[:-1])
+
+        sol = solve_ivp(rhs, (0.0, times[-1]), y0, method="Radau", t_eval=times,
+                        rtol=1e-11, atol=1e-14)
+        assert sol.success, sol.message
+        z = np.arange(1, scene.L + 1)
+        B = y0.sum()
+        out.append(B * B / (2.0 * (z @ sol.y)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("kw", [
+    dict(gamma=3.0), dict(mobility="fermi"), dict(gamma=0.3, D=0.5),
+])
+def test_auto_meets_its_target_where_the_table_is_wrong(kw):
+    import granlog
+
+    sc = Scene(L=32, seeds=2, solver="auto", target_error=1e-6, t_max=1e5, n_times=16, **kw)
+    ds = granlog.run(sc, progress=False)
+    ref = _eq9_reference(sc)
+    err = float(np.max(np.abs(ds["density"].values - ref)))
+    assert err <= 1e-6, (err, ds.attrs["solver_attempts"])
+    # what it reports is what it measured, and the measure is right within a factor
+    est = ds.attrs["solver_error_estimate"]
+    assert est <= 1e-6
+    assert err <= 10 * est + 1e-9, (err, est)
+    assert "ode(rtol=" in ds.attrs["solver_error_reference"]
+
+
+def test_auto_tightens_until_the_estimate_meets_the_target(monkeypatch):
+    monkeypatch.setattr(auto, "load_table", lambda path=None: TABLE)
+    L = 24
+    rho0 = np.random.default_rng(0).uniform(0, 1, (1, L))
+    times = np.array([0.0, 10.0, 1e3])
+    sc = Scene(L=L, solver="auto", target_error=1e-9)
+    res = solve("auto", sc, rho0, times)
+    assert res.attrs["solver_picked"] == "ode" and res.attrs["error_estimate"] <= 1e-9
+    assert res.attrs["picked_rtol"] <= 1e-6  # the table's start, or tighter
+    # a closed-form start that misses its target (its error here: 0.069) gives way to
+    # the ode
+    sc = Scene(L=L, solver="auto", target_error=0.05)
+    res = solve("auto", sc, rho0, np.array([0.0, 10.0, 1e3, 1e5, 1e7]))
+    assert res.attrs["error_estimate"] <= 0.05 and res.attrs["solver_picked"] == "ode"
+    assert res.attrs["attempts"].startswith("meanfield: estimated error 0.06")
+
+
+def test_auto_fails_clearly_when_it_cannot_meet_the_target(monkeypatch):
+    monkeypatch.setattr(auto, "MAX_ATTEMPTS", 1)
+    monkeypatch.setattr(auto, "load_table", lambda path=None: TABLE)
+    rho0 = np.random.default_rng(0).uniform(0, 1, (1, 24))
+    sc = Scene(L=24, solver="auto", target_error=0.05)
+    with pytest.raises(granlog.SolverFailure, match="could not meet target_error = 0.05: "
+                       "meanfield: estimated error"):
+        solve("auto", sc, rho0, np.array([0.0, 10.0, 1e3, 1e5, 1e7]))

@@ -15,11 +15,14 @@ when its measured max error over all benchmark times (floored at the agreement o
 two reference methods, below which nothing is measured) is <= ``target_error``; the one
 with the least measured CPU time wins. The pick is recorded in the result attrs
 (``solver_picked``, ``picked_rtol``/``picked_atol`` for the ode, ``picked_error``,
-``picked_seconds`` and ``work_precision_config``).
+``picked_seconds`` and ``work_precision_config``) with the measured ``error_estimate``.
 
-Limits: the table is measured for one configuration (see its ``config``: L, gamma,
-mobility, time span); errors for other scenes are of the same order but not the same
-numbers. The choice is a guide, not a guarantee.
+The table is measured for one configuration (see its ``config``: L, gamma, mobility,
+time span), and errors for other scenes differ (2e-6 at gamma = 3 where the table
+promised 1e-6), so the table only chooses the starting point. ``auto`` then measures
+the error of the run it made, against a tighter ode solve of the first seeds
+(:func:`estimate_error`), records it (``error_estimate``, ``error_reference``), and
+reruns tighter until the estimate meets the target, or fails with the estimates.
 """
 
 from __future__ import annotations
@@ -27,15 +30,19 @@ from __future__ import annotations
 import json
 import math
 import os
+from dataclasses import replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from ..errors import ExecutionError, SceneError
+import numpy as np
+
+from ..errors import ExecutionError, SceneError, SolverFailure
+from ..fields import ATOL_MIN, RTOL_MIN
 from .base import Problem, Progress, SolverResult, get_solver
 
 __all__ = ["AutoSolver", "SOLVER", "solve_auto", "pick_solver", "load_table", "TABLE_PATH",
-           "CANDIDATES"]
+           "CANDIDATES", "estimate_error"]
 
 #: Where the shipped work-precision table lives.
 TABLE_PATH = Path(__file__).resolve().parent.parent / "data" / "work_precision.json"
@@ -121,33 +128,149 @@ def pick_solver(target_error: float, *, profiles: bool = False,
     return min(ok, key=lambda e: (e["seconds"], e["error"]))
 
 
-def solve_auto(problem: Problem, progress: Progress | None = None) -> SolverResult:
-    """Run the cheapest solver meeting ``problem.target_error`` (see the module notes).
+#: Seeds (the first ones) re-solved to estimate the error of a run.
+CHECK_SEEDS = 2
+#: The reference of the estimate is the ode at a tolerance this many times tighter.
+REF_FACTOR = 100.0
+#: Tolerances of the reference for a closed-form candidate (mean field, Eq. (30)).
+REF_RTOL, REF_ATOL = 1e-9, 1e-13
+#: Runs tried before giving up (each tighter than the last).
+MAX_ATTEMPTS = 4
 
-    Same result as the other solvers; attrs gain ``solver_picked`` and the measured
-    numbers behind the choice.
+
+def _label(cand: dict[str, Any]) -> str:
+    if cand["solver"] == "ode":
+        return f"ode rtol={cand['rtol']:.3g} atol={cand['atol']:.3g}"
+    return str(cand["solver"])
+
+
+def _subset(problem: Problem, k: int) -> Problem:
+    """The problem of its first ``k`` seeds."""
+    return replace(problem, rho0=problem.rho0[:k], seeds=problem.seeds[:k],
+                   t_start=problem.t_start[:k],
+                   mass=None if problem.mass is None else problem.mass[:k])
+
+
+def _run(cand: dict[str, Any], problem: Problem, progress: Progress | None) -> SolverResult:
+    sub = problem
+    if cand["solver"] == "ode":
+        sub = problem.with_options(rtol=cand["rtol"], atol=cand["atol"])
+    return get_solver(cand["solver"]).solve(sub, progress)
+
+
+def estimate_error(cand: dict[str, Any], problem: Problem, result: SolverResult
+                   ) -> tuple[float, str]:
+    """The error of ``result`` in ``density``, measured against a tighter ode solve.
+
+    The first :data:`CHECK_SEEDS` seeds are solved again with Eq. (9) at a tolerance
+    :data:`REF_FACTOR` times tighter than the candidate's (the ode), or at
+    :data:`REF_RTOL` / :data:`REF_ATOL` (a closed-form candidate); the estimate is the
+    largest |density - reference| over those seeds and every output time (infinite
+    where either is not finite).
+
+    Returns
+    -------
+    estimate : float
+    how : str
+        What the reference was, for the record.
+    """
+    k = min(CHECK_SEEDS, problem.n_seeds)
+    if cand["solver"] == "ode":
+        rtol = max(RTOL_MIN, cand["rtol"] / REF_FACTOR)
+        atol = max(ATOL_MIN, cand["atol"] / REF_FACTOR)
+    else:
+        rtol, atol = REF_RTOL, REF_ATOL
+    ref = get_solver("ode").solve(_subset(problem, k).with_options(rtol=rtol, atol=atol))
+    got = result.density[:k]
+    diff = np.abs(got - ref.density)
+    est = float(np.max(diff)) if np.all(np.isfinite(diff)) else math.inf
+    return est, (f"max |density - ode(rtol={rtol:.3g}, atol={atol:.3g})| over seeds "
+                 f"{list(problem.seeds[:k])} and every output time")
+
+
+def _tighter(cand: dict[str, Any], estimate: float, target: float, table: dict[str, Any]
+             ) -> dict[str, Any] | None:
+    """The next candidate after one that missed the target, or None."""
+    if cand["solver"] != "ode":
+        # a closed form cannot be tightened: the ode the table says meets the target
+        entry = pick_solver(target, profiles=True, table=table)
+        return {"solver": "ode", "rtol": float(entry["rtol"]), "atol": float(entry["atol"])}
+    # the ode's error scales roughly with its tolerance: aim below the target, at least
+    # halve the tolerance, at most divide it by 100
+    factor = min(0.5, max(0.01, 0.5 * target / estimate)) if estimate > 0 else 0.5
+    rtol = cand["rtol"] * factor
+    if rtol < RTOL_MIN:
+        return None
+    return {"solver": "ode", "rtol": rtol, "atol": max(ATOL_MIN, cand["atol"] * factor)}
+
+
+def solve_auto(problem: Problem, progress: Progress | None = None) -> SolverResult:
+    """Run a solver that meets ``problem.target_error``, and say what error it measured.
+
+    The work-precision table chooses the starting point (the cheapest candidate whose
+    measured error meets the target, :func:`pick_solver`); the error of the run made is
+    then estimated (:func:`estimate_error`) and, while it exceeds the target, the run is
+    repeated tighter (up to :data:`MAX_ATTEMPTS` runs).
+
+    Returns
+    -------
+    SolverResult
+        The accepted run; attrs gain ``solver_picked``, ``error_estimate``,
+        ``error_reference``, ``attempts``, ``target_error`` (and ``picked_rtol`` /
+        ``picked_atol`` for the ode; ``picked_error`` and ``picked_seconds``: the
+        table's numbers of the starting point).
+
+    Raises
+    ------
+    SolverFailure
+        When no run within :data:`MAX_ATTEMPTS` (or before the tolerance floor) meets
+        the target; the message lists the estimates.
+    SceneError
+        When the table says no candidate reaches the target at all.
     """
     table = load_table()
-    entry = pick_solver(problem.target_error, profiles=problem.profiles, table=table)
-    name = entry["solver"]
-    sub = problem
-    if name == "ode":
-        sub = problem.with_options(rtol=float(entry["rtol"]), atol=float(entry["atol"]))
-    result = get_solver(name).solve(sub, progress)
+    target = problem.target_error
+    entry = pick_solver(target, profiles=problem.profiles, table=table)
+    cand: dict[str, Any] | None = {"solver": entry["solver"]}
+    if entry["solver"] == "ode":
+        cand = {"solver": "ode", "rtol": float(entry["rtol"]), "atol": float(entry["atol"])}
+    tried: list[str] = []
+    for _ in range(MAX_ATTEMPTS):
+        if cand is None:
+            break
+        result = _run(cand, problem, progress if not tried else None)
+        est, how = estimate_error(cand, problem, result)
+        tried.append(f"{_label(cand)}: estimated error {est:.3g}")
+        if est <= target:
+            _record(result, cand, entry, table, target, est, how, tried)
+            return result
+        cand = _tighter(cand, est, target, table)
+    raise SolverFailure(
+        f"solver = 'auto' could not meet target_error = {target:g}: "
+        + "; ".join(tried) + "; raise target_error, or choose solver = 'ode' with an "
+        "explicit rtol"
+    )
+
+
+def _record(result: SolverResult, cand: dict[str, Any], entry: dict[str, Any],
+            table: dict[str, Any], target: float, est: float, how: str,
+            tried: list[str]) -> None:
     cfg = table.get("config", {})
     result.attrs.update(
-        solver_picked=name,
+        solver_picked=cand["solver"],
+        error_estimate=float(est),
+        error_reference=how,
+        attempts="; ".join(tried),
         picked_error=float(entry["error"]),
         picked_seconds=float(entry["seconds"]),
-        target_error=float(problem.target_error),
+        target_error=float(target),
         work_precision_config=(
             f"L = {cfg.get('L')}, gamma = {cfg.get('gamma')}, D = {cfg.get('D')}, "
-            f"{cfg.get('mobility')}, t up to {cfg.get('t_max')}"
+            f"{cfg.get('mobility')}, t up to {cfg.get('t_max')} (the starting point)"
         ),
     )
-    if name == "ode":
-        result.attrs.update(picked_rtol=float(entry["rtol"]), picked_atol=float(entry["atol"]))
-    return result
+    if cand["solver"] == "ode":
+        result.attrs.update(picked_rtol=float(cand["rtol"]), picked_atol=float(cand["atol"]))
 
 
 class AutoSolver:
