@@ -160,8 +160,8 @@ def check_output(path: PathLike, *, inputs: Iterable[PathLike | None] = (),
         final = Path(os.path.realpath(final))
     try:
         st = os.stat(final)
-    except FileNotFoundError:
-        st = None
+    except (FileNotFoundError, NotADirectoryError):
+        st = None  # missing, or under a file: the parent checks below say which
     except OSError as exc:
         raise OutputError(f"{what} {shown}: cannot use this path ({exc.strerror})") from None
     if st is not None and not stat.S_ISREG(st.st_mode):

@@ -62,17 +62,21 @@ def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
     from .. import compare_laws, open_archive, to_netcdf
     from ..errors import SceneError
     from ..fit.compare_report import compare_table, parameter_table
+    from ..fit.registry import get_law
     from ..outputs import check_folder, write_text
     from ..plotting import plot_compare, plot_compare_profiles
 
     if not Path(run_path).exists():
         raise SceneError(f"run archive {run_path}: no such file")
-    out = check_folder(out_dir, inputs=[run_path])
+    check_folder(out_dir, inputs=[run_path], create=False)  # refused before any work
     ds = open_archive(run_path, kind="run")
     n_seeds = int(ds.sizes.get("seed", 1))
     if plot and not 0 <= seed < n_seeds:
         raise SceneError(f"--seed {seed}: the position of the seed to draw must be in "
                          f"[0, {n_seeds - 1}] (the run has {n_seeds} seeds)")
+    for law in laws or ():
+        get_law(law)  # an unknown law is refused before any work
+    out = check_folder(out_dir, inputs=[run_path])
     source = str(Path(run_path).resolve())
     md = [f"# Which law? `{run_path}`\n",
           f"Command: `{command or f'granlog compare {run_path} -o {out_dir}'}`\n"]

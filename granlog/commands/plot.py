@@ -48,7 +48,7 @@ def main(args):
     for i, path in enumerate(inputs):
         if not path.exists():
             raise SceneError(f"{'run' if i == 0 else 'fit'} archive {path}: no such file")
-    out = check_folder(args.output, inputs=inputs)
+    check_folder(args.output, inputs=inputs, create=False)  # refused before any work
     ds = open_archive(args.run, kind="run")
     dims = str(ds.attrs.get("sweep_dims", "")).strip()
     if dims:
@@ -70,6 +70,7 @@ def main(args):
             raise SceneError(f"{path}: a {kind!r} archive, expected fit_knight or "
                              "fit_profile")
         _check_fits_of_run(path, f, ds)
+    out = check_folder(args.output, inputs=inputs)  # every input checked: make the folder
     if profile is None and args.times is not None and "rho" in ds:
         profile = fit_profile(ds, times=args.times)
     paths = plot_run(ds, out, knight=knight, profile=profile, seed=args.seed)

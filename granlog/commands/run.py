@@ -92,9 +92,12 @@ def main(args: argparse.Namespace) -> int:
 
     from ..api import run
     from ..archive import to_netcdf
+    from ..outputs import check_output
     from ..scene import Scene
 
     scene = load_scene(args.scene)
+    inputs = [args.scene if Path(args.scene).exists() else None, args.start_from]
+    check_output(args.output, inputs=inputs, what="archive")  # before any work
     fields = overrides(args.set, scene.to_dict())
     if args.start_from:
         fields["start_from"] = args.start_from
@@ -102,11 +105,11 @@ def main(args: argparse.Namespace) -> int:
         scene = Scene.from_dict(fields, label=f"{args.scene} with --set")
     t0 = time.perf_counter()
     progress = False if args.no_progress else None
-    if scene.sweep or args.scheduler:
+    if scene.sweep or args.scheduler or args.resume:
         return _run_sweep_to_archive(scene, args.output, scheduler=args.scheduler,
                                      resume=args.resume, progress=progress)
     ds = run(scene, progress=progress)
-    to_netcdf(ds, args.output)
+    to_netcdf(ds, args.output, inputs=inputs)
     print(f"wrote {args.output}: {ds.sizes['seed']} seed(s), {ds.sizes['time']} output times, "
           f"solver {ds.attrs['solver']}, {time.perf_counter() - t0:.1f} s")
     return 0
