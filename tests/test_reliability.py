@@ -315,3 +315,16 @@ def test_ctrl_c_stops_long_calls_within_a_second(tmp_path, fields):
     assert err.strip() == "granlog run: interrupted"
     assert waited < 3.0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml"]  # nothing left
+
+
+@pytest.mark.distributed
+def test_ctrl_c_on_a_local_cluster_is_one_line(tmp_path):
+    pytest.importorskip("distributed")
+    scene = tmp_path / "sweep.toml"
+    scene.write_text("L = 256\nseeds = 8\nt_max = 1000000.0\nn_times = 10\n"
+                     "[sweep]\ngamma = [0.8, 1.0, 1.2, 1.4]\n")
+    rc, err, waited = _interrupt(["run", str(scene), "-o", "out.nc", "--scheduler", "local",
+                                  "--no-progress"], tmp_path, after=8.0)
+    assert rc == 130, err
+    assert err.strip() == "granlog run: interrupted", err
+    assert not (tmp_path / "out.nc").exists()
