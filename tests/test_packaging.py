@@ -258,3 +258,16 @@ def test_validate_without_fipy_says_which_extra(tmp_path):
     assert r["rc"] == 2 and r["stdout"] == ""
     assert r["stderr"].count("\n") == 1
     assert "FiPy" in r["stderr"] and "pip install 'granlog[validation]'" in r["stderr"]
+
+
+def test_one_source_for_the_version():
+    import importlib.metadata
+
+    import granlog
+
+    assert importlib.metadata.version("granlog") == granlog.__version__
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        project = tomllib.load(f)["project"]
+    assert "version" not in project and "version" in project["dynamic"]
+    for name, url in project.get("urls", {}).items():
+        assert url.startswith(("https://", "http://")), (name, url)
