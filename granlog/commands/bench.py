@@ -8,6 +8,7 @@ this command (:func:`run_cli`).
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from ..cli import main as cli_main
@@ -21,7 +22,7 @@ HELP = "run the speed and work-precision benchmarks and write tables and plots"
 INSTALL_HINT = "pip install 'granlog[plot,distributed]'"
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     """Add ``-o/--output DIR`` (default ``bench-out``), ``--quick`` and ``--only NAME``.
 
     Parameters
@@ -35,7 +36,7 @@ def add_arguments(p):
                    help="run only this benchmark (map, work-precision, sweep); repeatable")
 
 
-def _unavailable(what, exc):
+def _unavailable(what: str, exc: BaseException) -> int:
     """Print one line on stderr (what is missing, why, what to install); return 2."""
     reason = " ".join(f"{type(exc).__name__}: {exc}".split())
     print(f"granlog bench: {what} ({reason}); install the extras: {INSTALL_HINT}",
@@ -43,7 +44,7 @@ def _unavailable(what, exc):
     return 2
 
 
-def main(args):
+def main(args: argparse.Namespace) -> int:
     """Run the benchmarks and print one status line per benchmark.
 
     Parameters
@@ -83,6 +84,6 @@ def main(args):
     return 0
 
 
-def run_cli(argv=None):
+def run_cli(argv: list[str] | None = None) -> int:
     """``granlog bench`` with the arguments ``argv`` (list of str); returns the exit code."""
     return cli_main(["bench", *(argv or [])])

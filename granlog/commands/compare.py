@@ -16,6 +16,11 @@ run (``--windows``), ranks them by AIC and BIC, and writes to DIR:
 
 from __future__ import annotations
 
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
 HELP = "compare Eq. (1) with rival relaxation and profile laws (AIC/BIC); table and plot"
 
 #: Fewest output times for the relaxation comparison (a run with only a few profile
@@ -23,7 +28,7 @@ HELP = "compare Eq. (1) with rival relaxation and profile laws (AIC/BIC); table 
 MIN_TIMES = 12
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run", metavar="RUN.nc", help="run archive (granlog run)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
     p.add_argument("--laws", nargs="+", default=None, metavar="LAW",
@@ -42,7 +47,7 @@ def add_arguments(p):
     p.add_argument("--no-plot", action="store_true", help="skip the figures")
 
 
-def _gamma_option(text):
+def _gamma_option(text: str) -> str | float:
     if text in ("run", "free"):
         return text
     try:
@@ -54,8 +59,11 @@ def _gamma_option(text):
                          "number") from None
 
 
-def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
-                asymptotic_gamma="run", plot=True, seed=0, command=None):
+def run_compare(run_path: str | Path, out_dir: str | Path, *,
+                laws: Sequence[str] | None = None, windows: Sequence[float] | None = None,
+                times: Sequence[float] | None = None, asymptotic_gamma: str | float = "run",
+                plot: bool = True, seed: int = 0, command: str | None = None
+                ) -> tuple[Any, Any, list[Path]]:
     """Compare the laws on an archive and write the files; returns the written paths."""
     from pathlib import Path
 
@@ -119,7 +127,7 @@ def run_compare(run_path, out_dir, *, laws=None, windows=None, times=None,
     return res, prof, written
 
 
-def main(args):
+def main(args: argparse.Namespace) -> int:
     import shlex
     import sys
 

@@ -8,10 +8,15 @@ run they came from (``source_path``, ``source_history``, ``source_scene_toml``).
 
 from __future__ import annotations
 
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
 HELP = "fit Eq. (1) (and Eq. (13) when the run has profiles) per seed; write FITS.nc"
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run", metavar="RUN.nc", help="run archive (granlog run)")
     p.add_argument("-o", "--output", required=True, metavar="FITS.nc",
                    help="archive of the Knight fits to write (NetCDF)")
@@ -30,7 +35,7 @@ def add_arguments(p):
                         "either way)")
 
 
-def profile_path(output):
+def profile_path(output: str | Path) -> Path:
     """Default path of the profile fits next to ``output``: ``FITS.nc -> FITS_profile.nc``."""
     from pathlib import Path
 
@@ -38,7 +43,9 @@ def profile_path(output):
     return out.with_name(f"{out.stem}_profile{out.suffix or '.nc'}")
 
 
-def fit_archive(run_path, *, t_min=None, t_max=None, times=None, profile=True):
+def fit_archive(run_path: str | Path, *, t_min: float | None = None,
+                t_max: float | None = None, times: Sequence[float] | None = None,
+                profile: bool = True) -> tuple[Any, Any, Any, Any]:
     """Fit a run archive: ``(knight, knight_summary, profile_or_None, profile_summary)``.
 
     The fits record ``source_path`` (the archive as given) besides the run's history
@@ -57,16 +64,15 @@ def fit_archive(run_path, *, t_min=None, t_max=None, times=None, profile=True):
     ksum = ensemble_summary(knight, ds) if "seed" in knight.dims else None
     prof = psum = None
     if profile and "rho" in ds:
-        if times is None:
-            times = ds["time"].values[ds["time"].values > 0]
-        times = np.atleast_1d(np.asarray(times, dtype=np.float64))
-        prof = fit_profile(ds, times=times)
+        chosen = (ds["time"].values[ds["time"].values > 0] if times is None
+                  else np.atleast_1d(np.asarray(times, dtype=np.float64)))
+        prof = fit_profile(ds, times=chosen)
         prof.attrs["source_path"] = source
         psum = ensemble_summary(prof, ds) if "seed" in prof.dims else None
     return knight, ksum, prof, psum
 
 
-def main(args):
+def main(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 

@@ -7,10 +7,12 @@ fitted parameters next to the published ones (see :mod:`granlog.studies.paper`).
 
 from __future__ import annotations
 
+import argparse
+
 HELP = "reproduce the paper's Figs. 1-3: simulate, archive, fit, plot, report"
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", default="demo-out", help="output folder")
     p.add_argument("--seeds", type=int, default=4, help="seeds per setting (default 4)")
     p.add_argument("--quick", action="store_true",
@@ -19,7 +21,7 @@ def add_arguments(p):
     p.add_argument("--no-progress", action="store_true", help="hide progress output")
 
 
-def main(args):
+def main(args: argparse.Namespace) -> int:
     from ..errors import SceneError
     from ..studies.paper import reproduce_paper
 

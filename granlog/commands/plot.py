@@ -7,10 +7,17 @@ Fit archives given (``granlog fit``) are used; missing fits are made on the fly.
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import xarray as xr
+
 HELP = "draw the paper's figures (profiles, rho(t) with Eq. (1), profiles with Eq. (13))"
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run", metavar="RUN.nc", help="run archive (granlog run)")
     p.add_argument("fits", metavar="FITS.nc", nargs="*",
                    help="fit archives of that run (Knight and/or profile fits)")
@@ -21,7 +28,7 @@ def add_arguments(p):
                         "(default: the last two output times)")
 
 
-def _check_fits_of_run(path, fits, ds):
+def _check_fits_of_run(path: str, fits: xr.Dataset, ds: xr.Dataset) -> None:
     """The fits must come from this run: same scene, and seeds the run has."""
     from ..errors import SceneError
 
@@ -36,8 +43,7 @@ def _check_fits_of_run(path, fits, ds):
                              "give the fits of this run")
 
 
-def main(args):
-    from pathlib import Path
+def main(args: argparse.Namespace) -> int:
 
     from .. import fit_profile, open_archive
     from ..errors import SceneError

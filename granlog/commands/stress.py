@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
+
 HELP = "stress the map: stability map, extremes, rounding; write a report with figures"
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", default="stress-out",
                    help="output folder for stress.md, stress.json and the PNGs "
                    "(default stress-out)")
@@ -13,11 +15,11 @@ def add_arguments(p):
                    help="small grids and short runs (seconds; what the test suite runs)")
 
 
-def main(args):
+def main(args: argparse.Namespace) -> int:
     from ..studies.stress import run_stress
 
     res = run_stress(args.output, quick=args.quick)
-    counts = {}
+    counts: dict[str, int] = {}
     for row in res["extremes"]:
         counts[row["status"]] = counts.get(row["status"], 0) + 1
     print("stability map: granlog's bound safe for "

@@ -13,6 +13,7 @@ with one line on stderr that names the extra to install.
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 
@@ -24,7 +25,7 @@ HELP = "run the validation suite (FiPy, tight Eq. (9), continuum limit, mean fie
 INSTALL_HINT = "pip install 'granlog[validation]'"
 
 
-def add_arguments(parser):
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--quick``, ``-o/--output DIR`` (default ``validation-out``), ``--no-plots``.
 
     Parameters
@@ -41,7 +42,7 @@ def add_arguments(parser):
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
 
-def _unavailable(what, exc):
+def _unavailable(what: str, exc: BaseException) -> int:
     """Print one line on stderr (what is missing, why, what to install); return 2."""
     reason = " ".join(f"{type(exc).__name__}: {exc}".split())
     print(f"granlog validate: {what} ({reason}); install the extra: {INSTALL_HINT}",
@@ -49,7 +50,7 @@ def _unavailable(what, exc):
     return 2
 
 
-def main(args):
+def main(args: argparse.Namespace) -> int:
     """Run the suite.
 
     Parameters
