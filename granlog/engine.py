@@ -7,7 +7,8 @@
 2. the :class:`~granlog.solvers.base.Problem`: start profiles, output times relative
    to the origin and the parameters, handed to the registered solver;
 3. the Dataset of the data contract (:func:`granlog.dataset.to_dataset`), labelled with
-   absolute times when a run continues an archive.
+   absolute times when a run continues an archive; with a ``schedule``, the values in
+   force at the output times and the breakpoints (:func:`schedule_variables`).
 
 The public :func:`granlog.run` calls this for a plain scene; each task of a sweep
 calls it for its member and chunk of seeds.
@@ -28,9 +29,9 @@ from .fields import FIELDS_BY_NAME
 from .initial import initial_profiles
 from .progress import time_bar
 from .scene import Scene
-from .solvers.base import Problem, get_solver
+from .solvers.base import Problem, SolverResult, get_solver
 
-__all__ = ["StartState", "start_state", "make_problem", "run_scene"]
+__all__ = ["StartState", "start_state", "make_problem", "run_scene", "schedule_variables"]
 
 
 #: Fields a continued run takes from the archive it continues, not from its scene.
@@ -183,5 +184,52 @@ def run_scene(scene: Scene, *, progress: bool | None = None) -> xr.Dataset:
     finally:
         if bar is not None:
             bar.close()
+    if problem.schedule:
+        result.extra.update(schedule_variables(problem, result))
     labelled = scene.replace(**start.used) if start.used else scene
     return to_dataset(result, labelled, start.seeds, time=labels)
+
+
+def schedule_variables(problem: Problem, result: SolverResult) -> dict[
+        str, tuple[tuple[str, ...], np.ndarray, dict[str, str]]]:
+    """The variables that record a schedule and the values in force at the outputs.
+
+    * ``gamma_in_force``, ``D_in_force``: the values in force at each output time (the
+      map's step from t to t + 1 uses them): dims (time,), or (seed, time) with
+      origin = "gap", where each seed's time axis starts at its own origin;
+    * ``schedule_t``, ``schedule_gamma``, ``schedule_D`` (breakpoint,): each entry's
+      absolute model time and the values in force from it on;
+    * ``schedule_time``: the breakpoints on the dataset's time axis: (breakpoint,), or
+      (seed, breakpoint) = t - t_origin with origin = "gap".
+    """
+    origin = result.t_origin if result.t_origin is not None else problem.t_start
+    origin = np.asarray(origin, dtype=np.float64)
+    t_abs = origin[:, None] + np.asarray(result.time, dtype=np.float64)[None, :]
+    gamma, D = problem.values_at(t_abs)
+    bt = np.array([e[0] for e in problem.schedule], dtype=np.float64)
+    per_seed = result.t_origin is not None
+    out: dict[str, tuple[tuple[str, ...], np.ndarray, dict[str, str]]] = {}
+    when = "at the output time (for the steps from it on)"
+    if per_seed:
+        out["gamma_in_force"] = (("seed", "time"), gamma, {
+            "long_name": f"gamma in force by the schedule {when}", "units": "1"})
+        out["D_in_force"] = (("seed", "time"), D, {
+            "long_name": f"D in force by the schedule {when}", "units": "1"})
+        out["schedule_time"] = (("seed", "breakpoint"), bt[None, :] - origin[:, None], {
+            "long_name": "schedule breakpoints on each seed's time axis (t - t_origin)",
+            "units": "1"})
+    else:  # one clock for every seed (t_start is the same for all seeds)
+        out["gamma_in_force"] = (("time",), gamma[0], {
+            "long_name": f"gamma in force by the schedule {when}", "units": "1"})
+        out["D_in_force"] = (("time",), D[0], {
+            "long_name": f"D in force by the schedule {when}", "units": "1"})
+        out["schedule_time"] = (("breakpoint",), bt.copy(), {
+            "long_name": "schedule breakpoints on the time axis", "units": "1"})
+    out["schedule_t"] = (("breakpoint",), bt, {
+        "long_name": "absolute model time of each schedule entry (from the initial state)",
+        "units": "1"})
+    out["schedule_gamma"] = (("breakpoint",), np.array([e[1] for e in problem.schedule]), {
+        "long_name": "gamma in force from each schedule entry on", "units": "1"})
+    out["schedule_D"] = (("breakpoint",), np.array([e[2] for e in problem.schedule]), {
+        "long_name": "D in force from each schedule entry on", "units": "1"})
+    return out

@@ -32,6 +32,8 @@ __all__ = [
     "RTOL_MIN",
     "ATOL_MIN",
     "range_text",
+    "SCHEDULE_KEYS",
+    "SCHEDULE_LIMIT",
 ]
 
 #: The solvers a scene may name (``auto`` picks one of the others).
@@ -61,6 +63,10 @@ ATOL_MIN = 1e-30
 SEEDS_LIMIT = 10_000_000
 #: Largest number of log-spaced output times.
 N_TIMES_LIMIT = 1_000_000
+#: Keys of a ``schedule`` entry: the time it takes effect and the values in force from then.
+SCHEDULE_KEYS = ("t", "gamma", "D")
+#: Largest number of ``schedule`` entries.
+SCHEDULE_LIMIT = 100_000
 
 
 @dataclass(frozen=True)
@@ -206,6 +212,12 @@ SCENE_FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("sweep", "table", {}, "lists of values of sweepable fields: the sweep grid "
               "(outer product)", note="sweepable fields only, non-empty lists of distinct "
                                       "scalars"),
+    FieldSpec("schedule", "schedule", None, "changes of gamma and D during the run: entries "
+              "{t, gamma and/or D}, the values in force from absolute model time t on (before "
+              "the first entry the scene's own gamma and D hold)",
+              note=f"entries with t in [0, {T_LIMIT:g}] strictly increasing (integers for the "
+                   "map), gamma and D as the scene fields, each segment within the stability "
+                   "bound of the map (check = true); not with solver = 'asymptotic'"),
 )
 
 #: name -> spec

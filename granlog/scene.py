@@ -25,7 +25,7 @@ import numpy.typing as npt
 import tomli_w
 
 from . import scenes
-from ._checks import check_int
+from ._checks import check_int, check_real
 from .errors import SceneError
 from .fields import (
     FIELDS_BY_NAME,
@@ -33,6 +33,8 @@ from .fields import (
     L_LIMIT,
     MASS_MIN,
     ORIGINS,
+    SCHEDULE_KEYS,
+    SCHEDULE_LIMIT,
     SEEDS_LIMIT,
     SOLVERS,
     T_LIMIT,
@@ -133,6 +135,15 @@ class Scene:
         Path of an archive whose last state (``rho_last``) is the initial state.
     name : str
         Free label.
+    sweep : dict
+        Lists of values of sweepable fields (the sweep grid, see docs/sweeps.md).
+    schedule : list of dict, optional
+        Changes of gamma and D during the run: entries ``{"t": ..., "gamma": ...,
+        "D": ...}`` (``t`` and one or both of ``gamma``, ``D``), the values in force from
+        absolute model time ``t`` on (counted from the initial state, also with
+        origin = "gap"; strictly increasing, integers for the map); before the first
+        entry the scene's own ``gamma`` and ``D`` hold. In TOML an array of tables
+        (``[[schedule]]``). See docs/scenes.md and docs/protocols.md.
     """
 
     L: int = 1024
@@ -160,6 +171,7 @@ class Scene:
     start_from: Any = None
     name: str = ""
     sweep: dict[str, Any] = field(default_factory=dict)
+    schedule: Any = None
 
     def __post_init__(self) -> None:
         self._validate()
@@ -208,6 +220,7 @@ class Scene:
             raise SceneError(f"name = {self.name!r} is not a string")
         if not isinstance(self.sweep, dict):
             raise SceneError(f"sweep = {self.sweep!r} is not a table of lists")
+        self._check_schedule()
         self._check_sweep()
         # with gamma, D or mobility swept, the bound is checked per member (_check_sweep)
         if self.check and self.solver == "map" and not {"gamma", "D", "mobility"} & set(self.sweep):
@@ -243,6 +256,84 @@ class Scene:
                 f"profiles = true with solver = {self.solver!r}: that solver has no "
                 "profiles rho(z); use solver = 'map' or 'ode'"
             )
+
+    def _check_schedule(self) -> None:
+        """Normalise ``schedule`` to a list of ``{t, gamma?, D?}`` dicts of floats (or None).
+
+        Every error names the entry, the key, the value and the allowed range.
+        """
+        raw = self.schedule
+        if raw is None:
+            return
+        hint = ("a list of entries {t, gamma and/or D} (in TOML: [[schedule]] tables with "
+                "t = ... and gamma = ... and/or D = ...)")
+        if isinstance(raw, dict | str | bytes) or not isinstance(raw, list | tuple):
+            raise SceneError(f"schedule = {raw!r} is not {hint}")
+        if len(raw) == 0:
+            self._set("schedule", None)
+            return
+        if len(raw) > SCHEDULE_LIMIT:
+            raise SceneError(f"schedule has {len(raw)} entries: allowed at most "
+                             f"{SCHEDULE_LIMIT}")
+        keys = ", ".join(SCHEDULE_KEYS)
+        out: list[dict[str, float]] = []
+        for i, entry in enumerate(raw):
+            where = f"schedule[{i}]"
+            if not isinstance(entry, dict):
+                raise SceneError(f"{where} = {entry!r} is not a table: each entry of the "
+                                 f"schedule is {{t, gamma and/or D}} (keys {keys})")
+            unknown = sorted(str(k) for k in entry if k not in SCHEDULE_KEYS)
+            if unknown:
+                raise SceneError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                                 f"allowed keys are {keys} (case matters: D, not d)")
+            if "t" not in entry:
+                raise SceneError(f"{where} = {entry!r} has no t: each entry needs t (the "
+                                 "absolute model time from which its values hold) and gamma "
+                                 "and/or D")
+            t = check_real(f"{where}.t", entry["t"], lo=0.0, hi=T_LIMIT)
+            if "gamma" not in entry and "D" not in entry:
+                raise SceneError(f"{where} (t = {t!r}) sets neither gamma nor D: give one "
+                                 "or both")
+            if self.solver == "map" and t != round(t):
+                raise SceneError(
+                    f"{where}.t = {t!r}: the map counts whole steps, so breakpoints must be "
+                    "integers >= 0 (or use solver = 'ode' or 'meanfield')")
+            if out and t <= out[-1]["t"]:
+                raise SceneError(
+                    f"{where}.t = {t!r} is not after schedule[{i - 1}].t = {out[-1]['t']!r}: "
+                    f"allowed t > {out[-1]['t']!r} (entries strictly increasing in t)")
+            norm = {"t": t}
+            if "gamma" in entry:
+                g = check_real(f"{where}.gamma", entry["gamma"], lo=0.0, lo_open=True)
+                if not GAMMA_RANGE[0] <= g <= GAMMA_RANGE[1]:
+                    raise SceneError(
+                        f"{where}.gamma = {g!r} is out of range: allowed > 0 and within "
+                        f"[{GAMMA_RANGE[0]:g}, {GAMMA_RANGE[1]:g}]")
+                norm["gamma"] = g
+            if "D" in entry:
+                norm["D"] = check_real(f"{where}.D", entry["D"], lo=0.0, lo_open=True)
+            out.append(norm)
+        if self.solver == "asymptotic":
+            raise SceneError(
+                "schedule with solver = 'asymptotic': Eq. (30) is the late-time law of one "
+                "constant gamma and D and has no meaning under a schedule; use solver = "
+                "'meanfield' (its closed form restarted at each breakpoint), 'ode' or 'map'")
+        self._set("schedule", out)
+        # the segments' bound, like the scene's own (per member when gamma, D or the law
+        # are swept: a member above it is kept as a member that does not run)
+        if self.check and self.solver == "map" and not {"gamma", "D", "mobility"} & set(
+                self.sweep):
+            gamma, D = self.gamma, self.D
+            for i, e in enumerate(out):
+                gamma, D = e.get("gamma", gamma), e.get("D", D)
+                bound = stability_bound(gamma, self.mobility)
+                if D > bound:
+                    raise SceneError(
+                        f"schedule[{i}]: D = {D!r} in force from t = {e['t']!r} with gamma = "
+                        f"{gamma!r} is above the stability bound of the map "
+                        f"({self.mobility} mobility): allowed 0 < D <= {bound:.6g} (= "
+                        "min(1/m(0), 1/M(gamma)), docs/model.md); lower D in that entry or "
+                        "pass check = false to run past it")
 
     def _check_sweep(self) -> None:
         """Build and validate every member of the sweep grid, once (see :attr:`members`).
@@ -446,6 +537,8 @@ class Scene:
                 v = v.tolist()
             elif isinstance(v, dict):
                 v = {k: (list(x) if isinstance(x, tuple | np.ndarray) else x) for k, x in v.items()}
+            elif f.name == "schedule" and v is not None:
+                v = [dict(e) for e in v]
             out[f.name] = v
         return out
 
@@ -453,9 +546,12 @@ class Scene:
         """TOML text of the scene (fields that are None are left out); write it if ``path``."""
         d = {k: v for k, v in self.to_dict().items() if v is not None}
         sweep = d.pop("sweep", {})
-        if sweep:
-            d["sweep"] = sweep
+        schedule = d.pop("schedule", None)
         text = tomli_w.dumps(d)
+        for entry in schedule or ():  # an array of tables, after the plain keys
+            text += "\n[[schedule]]\n" + tomli_w.dumps(entry)
+        if sweep:
+            text += "\n" + tomli_w.dumps({"sweep": sweep})
         if path is not None:
             write_text(path, text, what="scene file")
         return text
@@ -602,9 +698,16 @@ def _looks_like_path(source: str) -> bool:
 
 def _same(x: Any, y: Any) -> bool:
 
+    if _dicts(x) or _dicts(y):
+        return bool(x == y)
     if isinstance(x, list) or isinstance(y, list):
         return np.array_equal(np.asarray(x, dtype=object), np.asarray(y, dtype=object))
     return x == y
+
+
+def _dicts(x: Any) -> bool:
+    """A non-empty list of dicts (a schedule)."""
+    return isinstance(x, list) and bool(x) and isinstance(x[0], dict)
 
 
 #: Largest 1/gamma for which Eq. (30)'s constant c = k D e^{1/gamma} / B (Fermi: times

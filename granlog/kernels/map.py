@@ -9,7 +9,11 @@ site z = i + 1 and ``F[i]`` the flux through the bottom face of site i + 1.
 The kernels work on a batch of seeds ``rho[n, L]`` in place, blocks of seeds spread
 over ``numba.get_num_threads()`` threads; each seed is independent, so results do not
 depend on the number of threads. The Python driver (:mod:`granlog.solvers.map`) calls
-:func:`advance` once per output interval, never per step.
+:func:`advance` once per output interval (in calls of bounded work), never per step.
+A ``schedule`` of gamma and D (piecewise constant in absolute step) is applied inside
+the compiled call: the steps of each segment run as one call of the step loop with that
+segment's constants, so a run with a schedule has the throughput of a plain run
+(``benchmarks/map_throughput.py``) and a schedule of one segment is bitwise plain.
 
 How the step is made fast (``docs/benchmarks.md`` has the measurements)
 ----------------------------------------------------------------------
@@ -403,8 +407,48 @@ def _first_bad_site(rho, hi):
 
 
 @_jit
-def _advance_rows(rho, lo, hi, nsteps, D, inv_gamma, law, check_range, status, bad_step,
-                  bad_site, flush, track):
+def _segment(sched_t, a):
+    """Segment in force at step ``a``: the number of breakpoints ``sched_t`` <= a."""
+    lo = 0
+    hi = sched_t.shape[0]
+    while lo < hi:  # binary search (sched_t is strictly increasing)
+        mid = (lo + hi) // 2
+        if sched_t[mid] <= a:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@_jit
+def _steps_scheduled(buf, top, nsteps, a, sched_t, sched_D, sched_ig, law, check_range,
+                     track):
+    """:func:`_steps` from absolute step ``a``, the parameters switching at breakpoints.
+
+    The step from t to t + 1 uses ``sched_D[k]``, ``sched_ig[k]`` of the segment k in
+    force at t (:func:`_segment`); the steps of one segment run in one call of
+    :func:`_steps`, so a schedule of one segment is bitwise the plain steps. Returns
+    (first step with a bad site or 0, counted from ``a``; top).
+    """
+    K = sched_t.shape[0]
+    k = _segment(sched_t, a)
+    done = 0
+    while done < nsteps:
+        m = nsteps - done
+        if k < K:
+            m = min(m, sched_t[k] - (a + done))
+        bad, top = _steps(buf, top, m, sched_D[k], sched_ig[k], law, check_range, track)
+        if bad != 0:
+            return done + bad, top
+        done += m
+        if k < K and a + done >= sched_t[k]:
+            k += 1
+    return 0, top
+
+
+@_jit
+def _advance_rows(rho, lo, hi, nsteps, sched_t, sched_D, sched_ig, t0, law, check_range,
+                  status, bad_step, bad_site, flush, track):
     """Advance seeds ``lo..hi-1`` of ``rho[n, L]`` in place (one thread, no GIL)."""
     L = rho.shape[1]
     mxcsr = get_mxcsr()
@@ -416,7 +460,8 @@ def _advance_rows(rho, lo, hi, nsteps, D, inv_gamma, law, check_range, status, b
             continue
         _fill_walled(buf, rho[j])
         top = _start_top(rho[j], track)
-        k, top = _steps(buf, top, nsteps, D, inv_gamma, law, check_range, track)
+        k, top = _steps_scheduled(buf, top, nsteps, t0[j], sched_t, sched_D, sched_ig, law,
+                                  check_range, track)
         _unwall(buf, rho[j])
         if k != 0:
             status[j] = 1
@@ -470,10 +515,29 @@ def _in_blocks(kernel, rho, args):
 
 def _tracking(D):
     """Track the top? :data:`TRACK_TOP`, and D finite (+0 + D * 0 is +0 for finite D only)."""
-    return bool(TRACK_TOP) and math.isfinite(float(D))
+    return bool(TRACK_TOP) and bool(np.all(np.isfinite(np.asarray(D, dtype=np.float64))))
 
 
-def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site):
+def _schedule_args(n, D, gamma, schedule, t0):
+    """Kernel arrays (breakpoints, D and 1/gamma per segment, start step per seed)."""
+    if schedule is None:
+        bt = np.zeros(0, np.int64)
+        Ds = np.array([float(D)])
+        gs = np.array([float(gamma)])
+    else:
+        bt_f, gs, Ds = (np.asarray(x, dtype=np.float64) for x in schedule)
+        if bt_f.ndim != 1 or gs.shape != (bt_f.size + 1,) or Ds.shape != gs.shape:
+            raise ValueError("schedule must be (t (K,), gamma (K + 1,), D (K + 1,))")
+        bt = np.asarray(bt_f, dtype=np.int64)
+        if np.any(bt != bt_f) or np.any(np.diff(bt) <= 0):
+            raise ValueError("schedule breakpoints must be strictly increasing integers")
+    start = (np.zeros(n, np.int64) if t0 is None
+             else np.ascontiguousarray(np.broadcast_to(np.asarray(t0, np.int64), (n,))))
+    return bt, np.ascontiguousarray(Ds), np.ascontiguousarray(1.0 / gs), start
+
+
+def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site, *,
+            schedule=None, t0=None):
     """Advance every seed of ``rho[n, L]`` by ``nsteps`` steps of Eq. (10), in place.
 
     The seeds are split into ``numba.get_num_threads()`` contiguous blocks, one per
@@ -487,7 +551,7 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
     nsteps : int
         Number of steps of Eq. (10).
     D, gamma : float
-        Model parameters.
+        Model parameters (without ``schedule``).
     law : int
         :data:`EXPONENTIAL` or :data:`FERMI` (see :data:`LAW_CODES`).
     check_range : bool
@@ -496,6 +560,15 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
         this call) and ``bad_site`` (0-based), and stops that seed at that step.
     status, bad_step, bad_site : ndarray, shape (n,), int64
         Per-seed outcome; seeds whose ``status`` is already non-zero are skipped.
+    schedule : (t, gamma, D), optional
+        Piecewise-constant parameters (they replace ``D`` and ``gamma``): integer
+        breakpoints ``t`` (K,), strictly increasing, and the values ``gamma``, ``D``
+        (K + 1,) in force on each segment (as
+        :meth:`granlog.solvers.base.Problem.segments`): the step from absolute step a to
+        a + 1 uses the values of the segment that holds a. Switching happens inside the
+        compiled call (no Python per step); one segment is bitwise the plain call.
+    t0 : int or ndarray of int, shape (n,), optional
+        Absolute step of each seed's state (default 0): where it is on the schedule.
 
     Notes
     -----
@@ -509,8 +582,9 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site)
     ``prange`` was erratic (0.7x to 2x), that of the pool steady at 1.8-1.9x
     (``benchmarks/map_throughput.py`` measures both).
     """
-    args = (int(nsteps), float(D), 1.0 / float(gamma), int(law), bool(check_range),
-            status, bad_step, bad_site, bool(FLUSH_DENORMALS), _tracking(D))
+    bt, Ds, igs, start = _schedule_args(rho.shape[0], D, gamma, schedule, t0)
+    args = (int(nsteps), bt, Ds, igs, start, int(law), bool(check_range),
+            status, bad_step, bad_site, bool(FLUSH_DENORMALS), _tracking(Ds))
     _in_blocks(_advance_rows, rho, args)
 
 
@@ -521,7 +595,8 @@ def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, ba
 
     Same arguments (``flush`` plays :data:`FLUSH_DENORMALS`, ``track`` :data:`TRACK_TOP`)
     and, bitwise, the same results; kept for jitted callers and for the thread-scaling
-    comparison of ``benchmarks/map_throughput.py``.
+    comparison of ``benchmarks/map_throughput.py``. Constant D and gamma only (no
+    ``schedule``).
     """
     n, L = rho.shape
     inv_gamma = 1.0 / gamma
@@ -558,9 +633,11 @@ def _interface_gap_below(rho, threshold, top):
 
 
 @_jit
-def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, max_steps,
-                     check_range, t_origin, status, bad_step, bad_site, flush, track):
+def _gap_origin_rows(rho, lo, hi, sched_t, sched_D, sched_ig, t0, law, gap_threshold,
+                     threshold, max_steps, check_range, t_origin, status, bad_step, bad_site,
+                     flush, track):
     L = rho.shape[1]
+    K = sched_t.shape[0]
     mxcsr = get_mxcsr()
     if flush:
         set_mxcsr(mxcsr | _FTZ_DAZ)
@@ -570,10 +647,15 @@ def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, m
         r = buf[1:L + 1]
         top = _start_top(rho[j], track)
         prev = _interface_gap_below(r, threshold, top)[1]
+        a = t0[j]
+        seg = _segment(sched_t, a)
         t = 0
         found = False
         while t < max_steps:
-            bad, top = _steps(buf, top, 1, D, inv_gamma, law, check_range, track)
+            while seg < K and sched_t[seg] <= a + t:
+                seg += 1
+            bad, top = _steps(buf, top, 1, sched_D[seg], sched_ig[seg], law, check_range,
+                              track)
             t += 1
             if bad != 0:
                 status[j] = 1
@@ -593,7 +675,7 @@ def _gap_origin_rows(rho, lo, hi, D, inv_gamma, law, gap_threshold, threshold, m
 
 
 def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, check_range,
-                    t_origin, status, bad_step, bad_site):
+                    t_origin, status, bad_step, bad_site, *, schedule=None, t0=None):
     """Step each seed until its interface gap first rises to ``gap_threshold`` from below.
 
     The gap is rho(b) - rho(b+1) at the interface b (top-most site above ``threshold``).
@@ -603,11 +685,13 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
     ``status = 1``, ``bad_step`` and ``bad_site`` as in :func:`advance`. The steps are
     those of :func:`advance` (Eq. (10)), bitwise, updating only up to the top-most site
     that is not +0.0, from where the interface scan starts too; seeds are spread over
-    threads likewise.
+    threads likewise. ``schedule`` and ``t0`` as in :func:`advance` (the parameters
+    switch at the breakpoints during the search too).
     """
-    args = (float(D), 1.0 / float(gamma), int(law), float(gap_threshold), float(threshold),
+    bt, Ds, igs, start = _schedule_args(rho.shape[0], D, gamma, schedule, t0)
+    args = (bt, Ds, igs, start, int(law), float(gap_threshold), float(threshold),
             int(max_steps), bool(check_range), t_origin, status, bad_step, bad_site,
-            bool(FLUSH_DENORMALS), _tracking(D))
+            bool(FLUSH_DENORMALS), _tracking(Ds))
     _in_blocks(_gap_origin_rows, rho, args)
 
 

@@ -34,6 +34,7 @@ from ..errors import SceneError, SolverError, SolverFailure, UnstableRunError
 
 __all__ = [
     "Problem",
+    "resolve_schedule",
     "Solver",
     "SolverResult",
     "Progress",
@@ -88,6 +89,12 @@ class Problem:
         Prefactor k of Eq. (23).
     target_error : float
         Error target of ``auto``.
+    schedule : tuple of (t, gamma, D)
+        Breakpoints of the scene's ``schedule``, resolved: from absolute model time ``t``
+        on, ``gamma`` and ``D`` are in force (both filled in; before the first breakpoint
+        :attr:`gamma` and :attr:`D`). Strictly increasing in ``t``; empty without a
+        schedule. Times are absolute (counted from the initial state, like ``t_start``
+        and ``t_origin``), not relative to the origin. See :meth:`segments`.
     """
 
     rho0: np.ndarray
@@ -108,6 +115,7 @@ class Problem:
     check: bool = True
     meanfield_prefactor: float = 1.0
     target_error: float = 1e-6
+    schedule: tuple[tuple[float, float, float], ...] = ()
 
     @property
     def n_seeds(self) -> int:
@@ -122,6 +130,42 @@ class Problem:
         if self.mass is not None:
             return np.asarray(self.mass, dtype=np.float64)
         return np.sum(self.rho0, axis=1)
+
+    def segments(self, *, merge: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The schedule as segments: breakpoints and the values in force on each segment.
+
+        Parameters
+        ----------
+        merge : bool
+            Leave out breakpoints that change neither gamma nor D (default): a schedule
+            of such entries only is the plain run, bit for bit, in every solver.
+
+        Returns
+        -------
+        t, gamma, D : ndarrays, shapes (K,), (K + 1,), (K + 1,)
+            Absolute breakpoint times; ``gamma[k]``, ``D[k]`` are in force on segment k,
+            from ``t[k - 1]`` (inclusive; -inf for k = 0) to ``t[k]`` (exclusive).
+        """
+        ts: list[float] = []
+        gs, ds = [float(self.gamma)], [float(self.D)]
+        for t, g, d in self.schedule:
+            if merge and g == gs[-1] and d == ds[-1]:
+                continue
+            ts.append(float(t))
+            gs.append(float(g))
+            ds.append(float(d))
+        return (np.asarray(ts, dtype=np.float64), np.asarray(gs, dtype=np.float64),
+                np.asarray(ds, dtype=np.float64))
+
+    def values_at(self, t_abs: Any) -> tuple[np.ndarray, np.ndarray]:
+        """gamma and D in force at absolute model times ``t_abs`` (any shape).
+
+        The values of the last breakpoint with ``t <= t_abs`` (the map's step from t to
+        t + 1 uses the values in force at t), else the problem's own gamma and D.
+        """
+        bt, g, d = self.segments(merge=False)
+        k = np.searchsorted(bt, np.asarray(t_abs, dtype=np.float64), side="right")
+        return g[k], d[k]
 
     def with_options(self, **changes: Any) -> Problem:
         """A copy with some parameters changed (``auto`` sets rtol/atol this way)."""
@@ -155,7 +199,24 @@ class Problem:
             atol=float(scene.atol), profiles=bool(scene.profiles), check=bool(scene.check),
             meanfield_prefactor=float(scene.meanfield_prefactor),
             target_error=float(scene.target_error),
+            schedule=resolve_schedule(scene.gamma, scene.D, getattr(scene, "schedule", None)),
         )
+
+
+def resolve_schedule(gamma: float, D: float, entries: Any) -> tuple[tuple[float, float, float],
+                                                                   ...]:
+    """``(t, gamma, D)`` in force from each entry of a scene's ``schedule`` on.
+
+    Entries set gamma, D or both; the other keeps the value in force before the entry
+    (the scene's own before the first).
+    """
+    out = []
+    g, d = float(gamma), float(D)
+    for e in entries or ():
+        g = float(e.get("gamma", g))
+        d = float(e.get("D", d))
+        out.append((float(e["t"]), g, d))
+    return tuple(out)
 
 
 @dataclass

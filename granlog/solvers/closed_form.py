@@ -25,7 +25,13 @@ import numpy as np
 from ..errors import SceneError
 from .asymptotic import knight_parameters
 from .base import Problem, Progress, SolverResult
-from .meanfield import block_observables, gap_origin_shift, initial_bulk_density, meanfield_density
+from .meanfield import (
+    block_observables,
+    gap_origin_shift,
+    initial_bulk_density,
+    meanfield_density,
+    piecewise_density,
+)
 
 __all__ = [
     "solve_closed_form",
@@ -86,8 +92,13 @@ def solve_closed_form(problem: Problem, name: str, curve: Curve,
 def _meanfield_curve(problem: Problem, j: int, a0: float, B: float,
                      shift: float | None) -> tuple[np.ndarray, dict]:
     t = problem.times if shift is None else shift + problem.times
-    a = meanfield_density(t, a0, B, problem.D, problem.gamma, problem.mobility,
-                          problem.meanfield_prefactor)
+    bt, gs, ds = problem.segments()
+    if bt.size == 0:
+        a = meanfield_density(t, a0, B, problem.D, problem.gamma, problem.mobility,
+                              problem.meanfield_prefactor)
+    else:  # the closed form restarted at each breakpoint (on the clock of a(0) = a0)
+        a = piecewise_density(t, a0, B, bt - float(problem.t_start[j]), gs, ds,
+                              problem.mobility, problem.meanfield_prefactor)
     return a, {}
 
 
@@ -96,7 +107,9 @@ def solve_meanfield(problem: Problem, progress: Progress | None = None) -> Solve
 
     Uses ``D, gamma, mobility, meanfield_prefactor, origin, gap_threshold,
     interface_threshold, origin_max`` of ``problem``; the start profiles fix B and
-    a(0) = B / b(0) (:func:`~granlog.solvers.meanfield.initial_bulk_density`).
+    a(0) = B / b(0) (:func:`~granlog.solvers.meanfield.initial_bulk_density`). Under a
+    schedule the closed form is restarted at each breakpoint from the density reached
+    (:func:`~granlog.solvers.meanfield.piecewise_density`).
 
     Returns
     -------
@@ -166,8 +179,14 @@ def solve_asymptotic(problem: Problem, progress: Progress | None = None) -> Solv
     ------
     SceneError
         When d <= 1 for some seed (Eq. (30) is then undefined; see
-        :func:`~granlog.solvers.asymptotic.knight_parameters`).
+        :func:`~granlog.solvers.asymptotic.knight_parameters`), or with a schedule of
+        gamma or D (Eq. (30) has no meaning under one).
     """
+    if problem.segments()[0].size:
+        raise SceneError(
+            "solver = 'asymptotic' with a schedule: Eq. (30) is the late-time law of one "
+            "constant gamma and D and has no meaning under a schedule; use solver = "
+            "'meanfield' (its closed form restarted at each breakpoint), 'ode' or 'map'")
     result, params = solve_closed_form(problem, "asymptotic", _asymptotic_curve, progress)
     valid_from = np.array([p["valid_from"] for p in params])
     attrs: dict[str, Any] = {

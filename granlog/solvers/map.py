@@ -3,6 +3,9 @@
 The compiled kernels in :mod:`granlog.kernels.map` advance all seeds between two
 output times; observables are reduced inside the kernel at the output times only.
 Python runs once per output time (for the progress bar and Ctrl-C), never per step.
+A schedule of gamma and D (``problem.schedule``, absolute integer breakpoints) is
+applied inside the kernels: each seed switches at the breakpoints on its own absolute
+clock (``t_start``, or its gap origin), also during the gap-origin search.
 The kernels update each seed only up to its top-most site that is not +0.0, bitwise the
 numbers of the full column (:data:`granlog.kernels.map.TRACK_TOP`); ``site_updates``
 still counts L sites per step (the model's work, not the kernel's).
@@ -15,6 +18,7 @@ import numpy as np
 
 from ..kernels import map as K
 from ..observables import mean_density
+from ..errors import SceneError
 from .base import Problem, Progress, SolverFailure, SolverResult, UnstableRunError
 
 __all__ = ["MapSolver", "SOLVER", "solve_map", "steps_per_call", "SITE_UPDATES_PER_CALL"]
@@ -25,12 +29,31 @@ def _raise_unstable(problem, seeds, status, bad_step, bad_site, base_step, rho):
     step = int(base_step[j] + bad_step[j]) if np.ndim(base_step) else int(base_step + bad_step[j])
     site = int(bad_site[j]) + 1
     value = float(rho[j, site - 1])
+    gamma, D = problem.gamma, problem.D
+    where = ""
+    if problem.schedule:  # the values of the step that went out of range (from step - 1)
+        g, d = problem.values_at(float(step - 1))
+        gamma, D = float(g), float(d)
+        where = " (in force by the schedule)"
     raise UnstableRunError(
         f"the map went unstable for seed {seeds[j]} at step {step}, site z = {site} "
-        f"(rho = {value!r}, outside [0, 1] or not finite) with gamma = {problem.gamma}, "
-        f"D = {problem.D}: the stability bound is D <= min(1/m(0), 1/M(gamma)) (docs/model.md)",
+        f"(rho = {value!r}, outside [0, 1] or not finite) with gamma = {gamma}, "
+        f"D = {D}{where}: the stability bound is D <= min(1/m(0), 1/M(gamma)) "
+        "(docs/model.md)",
         seed=seeds[j], step=step, site=site,
     )
+
+
+def _kernel_schedule(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The schedule as the kernels take it (integer breakpoints), or None (one segment)."""
+    bt, g, d = problem.segments()
+    if bt.size == 0:
+        return None
+    if np.any(bt != np.round(bt)):
+        k = int(np.flatnonzero(bt != np.round(bt))[0])
+        raise SceneError(f"schedule: breakpoint t = {bt[k]!r} is not a whole step: the map "
+                         "counts whole steps, so breakpoints must be integers")
+    return bt, g, d
 
 
 #: Work of one compiled call, in site updates per thread: ~0.1-0.2 s, so that Ctrl-C is
@@ -46,7 +69,9 @@ def steps_per_call(n_seeds: int, L: int) -> int:
 
 
 def _find_gap_origin(problem: Problem, rho: np.ndarray, law: int, check_range: bool,
-                     chunk: int, seeds: list[int], base: np.ndarray) -> np.ndarray:
+                     chunk: int, seeds: list[int], base: np.ndarray,
+                     schedule: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                     ) -> np.ndarray:
     """Steps to each seed's gap origin (state left there), searched in bounded calls.
 
     Seeds still searching after a call continue from where they are (the search is the
@@ -69,7 +94,7 @@ def _find_gap_origin(problem: Problem, rho: np.ndarray, law: int, check_range: b
         bsite = np.full(pending.size, -1, np.int64)
         K.find_gap_origin(sub, problem.D, problem.gamma, law, problem.gap_threshold,
                           problem.interface_threshold, np.int64(m), check_range, t, st, bs,
-                          bsite)
+                          bsite, schedule=schedule, t0=base[pending] + spent)
         rho[pending] = sub
         t_origin[pending] += t
         if np.any(st == 1):
@@ -135,9 +160,11 @@ def solve_map(problem: Problem, progress: Progress | None = None) -> SolverResul
     t0 = base.copy()
 
     chunk = steps_per_call(n, L)
+    schedule = _kernel_schedule(problem)
     t_origin = None
     if problem.origin == "gap":
-        t_origin = _find_gap_origin(problem, rho, law, check_range, chunk, seeds, base)
+        t_origin = _find_gap_origin(problem, rho, law, check_range, chunk, seeds, base,
+                                    schedule)
         t_origin = t_origin + base
         base = t_origin.copy()
 
@@ -156,7 +183,7 @@ def solve_map(problem: Problem, progress: Progress | None = None) -> SolverResul
         while done < steps[k]:  # in calls of bounded work: Python sees Ctrl-C between them
             m = min(chunk, int(steps[k]) - done)
             K.advance(rho, m, problem.D, problem.gamma, law, check_range,
-                      status, bad_step, bad_site)
+                      status, bad_step, bad_site, schedule=schedule, t0=base + done)
             if np.any(status == 1):
                 _raise_unstable(problem, seeds, status, bad_step, bad_site, base + done, rho)
             done += m

@@ -59,6 +59,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "meanfield_density",
+    "piecewise_density",
     "meanfield_time",
     "phi",
     "initial_bulk_density",
@@ -160,6 +161,59 @@ def meanfield_density(t: npt.ArrayLike, a0: float, B: float, D: float, gamma: fl
     return a[0] if scalar else a
 
 
+def piecewise_density(t: npt.ArrayLike, a0: float, B: float, breaks: npt.ArrayLike,
+                      gammas: npt.ArrayLike, Ds: npt.ArrayLike, law: str = "exponential",
+                      k: float = 1.0) -> npt.NDArray[np.float64]:
+    """a(t) of Eq. (23) from a(0) = a0 with gamma and D piecewise constant in time.
+
+    The closed form (:func:`meanfield_density`) is restarted at each breakpoint from the
+    density reached there, with the values of the next segment: a(t) is continuous and
+    solves Eq. (23) with the values in force on each segment, exactly.
+
+    Parameters
+    ----------
+    t : array_like
+        Times >= 0 since a(0) = a0.
+    a0, B : float
+        Start density and mass, as in :func:`meanfield_density`.
+    breaks : array_like, shape (K,)
+        Breakpoints on the same clock as ``t`` (strictly increasing; they may be <= 0:
+        those in force from before the start).
+    gammas, Ds : array_like, shape (K + 1,)
+        The values on each segment (segment k: from ``breaks[k - 1]`` to ``breaks[k]``).
+    law, k
+        Mobility law and prefactor of Eq. (23).
+
+    Returns
+    -------
+    ndarray
+        a(t), same shape as ``t``.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    bt = np.asarray(breaks, dtype=np.float64)
+    gs = np.asarray(gammas, dtype=np.float64)
+    ds = np.asarray(Ds, dtype=np.float64)
+    flat = np.atleast_1d(t).ravel()
+    out = np.empty(flat.shape)
+    seg = int(np.searchsorted(bt, 0.0, side="right"))
+    t_s, a_s = 0.0, float(a0)
+    todo = np.ones(flat.shape, dtype=bool)
+    while True:
+        end = float(bt[seg]) if seg < bt.size else math.inf
+        here = todo & (flat < end)
+        if here.any():
+            out[here] = meanfield_density(flat[here] - t_s, a_s, B, float(ds[seg]),
+                                          float(gs[seg]), law, k)
+            todo &= ~here
+        if not todo.any() or not math.isfinite(end):
+            break
+        a_s = float(meanfield_density(end - t_s, a_s, B, float(ds[seg]), float(gs[seg]),
+                                      law, k))
+        t_s = end
+        seg += 1
+    return out.reshape(t.shape) if t.ndim else out[0]
+
+
 def initial_bulk_density(rho0: npt.ArrayLike, threshold: float) -> tuple[
         npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """a(0) = B / b(0) per profile: mean density of the occupied sites 1..b(0).
@@ -212,6 +266,9 @@ def gap_origin_shift(problem: Problem, name: str, seed: int, a0: float, B: float
 
     """Time for the mean-field gap a(t) to rise from ``a0`` to ``problem.gap_threshold``.
 
+    Under a schedule, a(t) is followed segment by segment (:func:`piecewise_density`)
+    from the absolute time ``base`` of ``a0``.
+
     Raises SolverFailure when a0 is already at or above the threshold (a(t) only
     increases, so it never rises through it) or when the time exceeds ``origin_max``.
     """
@@ -224,7 +281,24 @@ def gap_origin_shift(problem: Problem, name: str, seed: int, a0: float, B: float
             seed=seed, time=float(base),
         )
     law = problem.mobility
-    shift = float(meanfield_time(thr, a0, B, problem.D, problem.gamma, law, k))
+    bt, gs, ds = problem.segments()
+    if bt.size == 0:
+        shift = float(meanfield_time(thr, a0, B, problem.D, problem.gamma, law, k))
+    else:  # walk the segments from the start until a(t) reaches the threshold
+        rel = bt - float(base)
+        seg = int(np.searchsorted(rel, 0.0, side="right"))
+        t_s, a_s = 0.0, float(a0)
+        while True:
+            cross = t_s + float(meanfield_time(thr, a_s, B, float(ds[seg]), float(gs[seg]),
+                                               law, k))
+            end = float(rel[seg]) if seg < rel.size else math.inf
+            if cross <= end or t_s > problem.origin_max:
+                shift = cross
+                break
+            a_s = float(meanfield_density(end - t_s, a_s, B, float(ds[seg]), float(gs[seg]),
+                                          law, k))
+            t_s = end
+            seg += 1
     if shift > problem.origin_max:
         raise SolverFailure(
             f"{name}, seed {seed}: a(t) reaches gap_threshold = {thr} at t = {shift:.6g}, "

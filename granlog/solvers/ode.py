@@ -6,7 +6,9 @@ order 4 with an embedded order-3 error estimate) with the analytic tridiagonal
 Jacobian and a pivoted O(L) tridiagonal LU. The step size is controlled by ``rtol`` and
 ``atol`` and each output time is landed on exactly: no work is spent at times nobody
 asked for, and there is no interpolation error at the outputs. Python runs once per
-output time and seed, never per step.
+output time and seed, never per step. With a schedule of gamma and D, each breakpoint
+is landed on exactly too, and the parameters change there (the right-hand side has a
+jump in time, which the integrator never steps across).
 
 See ``docs/solvers.md`` for the measured work-precision data and limits.
 """
@@ -62,6 +64,13 @@ class OdeIntegrator:
         Error tolerances of the step-size control.
     t0 : float
         Model time of ``y0``.
+    schedule : (t, gamma, D), optional
+        Piecewise-constant parameters (as :meth:`granlog.solvers.base.Problem.segments`;
+        they replace ``D`` and ``gamma``): absolute breakpoints ``t`` (K,) and the values
+        (K + 1,) in force on each segment. Every breakpoint is a time the integrator
+        lands on exactly (like an output time); the parameters change there and the
+        Jacobian is recomputed. A breakpoint within 16 ulp of a time that is landed on
+        anyway (an output time) switches there.
 
     Attributes
     ----------
@@ -74,11 +83,21 @@ class OdeIntegrator:
     """
 
     def __init__(self, y0: npt.ArrayLike, D: float, gamma: float, mobility: str, rtol: float,
-                 atol: float, t0: float = 0.0) -> None:
+                 atol: float, t0: float = 0.0,
+                 schedule: tuple[npt.ArrayLike, npt.ArrayLike, npt.ArrayLike] | None = None
+                 ) -> None:
         self.y = np.array(y0, dtype=np.float64, copy=True)
         L = self.y.shape[0]
         self.D = float(D)
         self.gamma = float(gamma)
+        if schedule is None:
+            schedule = ([], [gamma], [D])
+        bt, gs, ds = (np.asarray(x, dtype=np.float64) for x in schedule)
+        self.breaks = bt
+        self.break_gamma = gs
+        self.break_D = ds
+        #: index of the segment in force at :attr:`t`
+        self.segment = -1
         self.law = K.LAW_CODES[mobility]
         self.rtol = float(rtol)
         self.atol = float(atol)
@@ -93,6 +112,37 @@ class OdeIntegrator:
         # attempted steps per compiled call: about 0.1-0.2 s of work, so that Ctrl-C
         # is seen between calls (the steps taken do not depend on it)
         self.steps_per_call = max(16, int(STEP_SITES_PER_CALL // max(L, 1)))
+        self._switch()
+
+    # ------------------------------------------------------------------ schedule
+    def _close(self, a: float, b: float) -> bool:
+        """Closer than float64 can step (16 ulp): the same time for the integrator."""
+        return abs(a - b) <= 16.0 * np.finfo(np.float64).eps * max(abs(a), abs(b))
+
+    def _switch(self) -> None:
+        """Take the parameters in force at :attr:`t` (breakpoints <= t, or within 16 ulp)."""
+        k = int(np.searchsorted(self.breaks, self.t, side="right"))
+        while k < self.breaks.size and self._close(self.breaks[k], self.t):
+            k += 1
+        if k == self.segment:
+            return
+        first = self.segment < 0
+        self.segment = k
+        D, gamma = float(self.break_D[k]), float(self.break_gamma[k])
+        if first:
+            self.D, self.gamma = D, gamma
+            return
+        if D != self.D or gamma != self.gamma:
+            self.D, self.gamma = D, gamma
+            # the right-hand side changed: a new Jacobian, no rejection carried over; the
+            # step size and the controller's history are kept (the error test decides)
+            self.ctrl[3] = 0.0
+            self.ctrl[4] = 0.0
+
+    def next_break(self) -> float:
+        """The first breakpoint after :attr:`t` (inf if none)."""
+        k = self.segment
+        return float(self.breaks[k]) if k < self.breaks.size else math.inf
 
     def _call(self, t_end: float, hmax: float, watch_gap: bool = False,
               gap_threshold: float = 1.0, threshold: float = 0.0) -> tuple[int, float, float]:
@@ -125,7 +175,21 @@ class OdeIntegrator:
         )
 
     def advance_to(self, t_end: float, what: str = "ode") -> None:
-        """Integrate to ``t_end`` exactly; raise :class:`SolverFailure` if it cannot."""
+        """Integrate to ``t_end`` exactly; raise :class:`SolverFailure` if it cannot.
+
+        Lands on every breakpoint of the schedule on the way, and switches the
+        parameters there (also at ``t_end`` itself, when it is a breakpoint).
+        """
+        while True:
+            bp = self.next_break()
+            if bp >= t_end or self._close(bp, t_end):
+                break
+            self._advance_plain(bp, what)
+            self._switch()
+        self._advance_plain(t_end, what)
+        self._switch()
+
+    def _advance_plain(self, t_end: float, what: str) -> None:
         if t_end <= self.t:
             return
         status, t, h = self._call(t_end, math.inf)
@@ -152,7 +216,8 @@ class OdeIntegrator:
         t_limit = float(t_limit)
         while True:
             hmax = max(ORIGIN_HMAX / self.D, ORIGIN_HREL * self.t)
-            t_end = min(t_limit, self.t + 50.0 * hmax)
+            # a search call never crosses a breakpoint: it stops there and switches
+            t_end = min(t_limit, self.t + 50.0 * hmax, self.next_break())
             status, t, h = self._call(t_end, hmax, True, gap_threshold, threshold)
             if status == 3:
                 self.t = t
@@ -161,6 +226,7 @@ class OdeIntegrator:
                 self.t = t
                 self._fail(status, t, h, what + " (gap origin search)")
             self.t, self.h = t, h
+            self._switch()
             if self.t >= t_limit:
                 raise SolverFailure(
                     f"{what}: the interface gap did not rise to gap_threshold = "
@@ -186,6 +252,7 @@ class OdeIntegrator:
         self.t = self.t + hi
         self.h = h_cross
         self.ctrl[3:] = 0.0  # the trials used the scratch: start the next call fresh
+        self._switch()
         return self.t
 
     def _trial(self, h: float) -> npt.NDArray[np.float64]:
@@ -277,13 +344,15 @@ def solve_ode(problem: Problem, progress: Progress | None = None) -> SolverResul
     t_last = np.empty(n)
     t_origin = np.empty(n) if problem.origin == "gap" else None
     stats = np.zeros((n, K.N_STATS), dtype=np.int64)
+    bt, gs, ds = problem.segments()
+    schedule = None if bt.size == 0 else (bt, gs, ds)
     drift = np.zeros(n)
     h_over_t = np.zeros(n)
 
     for j in range(n):
         what = f"ode, seed {seeds[j]}"
         it = OdeIntegrator(rho0[j], problem.D, problem.gamma, problem.mobility, problem.rtol,
-                           problem.atol, t0=base[j])
+                           problem.atol, t0=base[j], schedule=schedule)
         t0 = float(base[j])
         if t_origin is not None:
             t0 = it.find_gap_origin(problem.gap_threshold, problem.interface_threshold,
