@@ -72,7 +72,6 @@ y > 0 and ``rho(z) / (1 + e)`` otherwise) and ``rho + D * (F(z+1) - F(z))``.
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor

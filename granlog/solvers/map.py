@@ -16,9 +16,9 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from ..errors import SceneError
 from ..kernels import map as K
 from ..observables import mean_density
-from ..errors import SceneError
 from .base import Problem, Progress, SolverFailure, SolverResult, UnstableRunError
 
 __all__ = ["MapSolver", "SOLVER", "solve_map", "steps_per_call", "SITE_UPDATES_PER_CALL"]

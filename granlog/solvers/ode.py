@@ -117,7 +117,7 @@ class OdeIntegrator:
     # ------------------------------------------------------------------ schedule
     def _close(self, a: float, b: float) -> bool:
         """Closer than float64 can step (16 ulp): the same time for the integrator."""
-        return abs(a - b) <= 16.0 * np.finfo(np.float64).eps * max(abs(a), abs(b))
+        return bool(abs(a - b) <= 16.0 * np.finfo(np.float64).eps * max(abs(a), abs(b)))
 
     def _switch(self) -> None:
         """Take the parameters in force at :attr:`t` (breakpoints <= t, or within 16 ulp)."""
