@@ -24,6 +24,9 @@ Measured on the same machine, in the same process, one after the other:
    (uniform [0.9, 0.99]), with the default kernel (only up to the top-most site not
    +0.0) and with the full column (``TRACK_TOP = False``, the loop of granlog 0.1);
    and ``granlog.run`` of the shipped paper scenes both ways (shortened in quick mode).
+8. **Schedules** (issue 15): the kernel with a schedule that switches gamma every 50
+   steps against the plain kernel, and ``granlog.run`` of 16 seeds with 20 breakpoints
+   against the plain run, interleaved.
 
 Sections 1-4 run the kernel on the full column (``TRACK_TOP = False``): they measure the
 cost per site computed, as the peers compute every site; section 7 measures what
@@ -662,6 +665,90 @@ def _end_to_end(quick):
             "kernel_ns_per_update": best_kernel / updates * 1e9}
 
 
+def _schedule(quick):
+    """A schedule of gamma and D against the plain run, interleaved in this process.
+
+    Kernel: one seed, one thread, the same state before every call, the plain
+    ``advance`` against ``advance`` with a schedule of a breakpoint every ``every``
+    steps (each call starts further along the schedule) whose segments all hold
+    gamma = D = 1, so that both do the same arithmetic and the difference is the cost of
+    switching. Run: ``granlog.run`` of 16 seeds on both threads, plain and with a
+    schedule of ``n_breaks`` entries alternating gamma between 1 and 0.95.
+    """
+    import numba
+
+    import granlog
+    from granlog.kernels import map as K
+
+    numba.set_num_threads(1)
+    every = 50
+    n_bp = 200_000
+    bt = np.arange(1, n_bp + 1, dtype=np.float64) * every
+    gs = np.ones(n_bp + 1)
+    ds = np.ones(n_bp + 1)
+    prepared = K.prepare_schedule((bt, gs, ds))  # as the driver does, once per run
+    state = _profiles(1, L_REF)
+    rho = state.copy()
+    clock = {"t": 0}
+
+    def plain(nsteps):
+        rho[...] = state
+        K.advance(rho, nsteps, 1.0, 1.0, 0, False, *_outcome(1))
+
+    def scheduled(nsteps):
+        rho[...] = state
+        t0 = clock["t"] % (every * (n_bp // 2))
+        K.advance(rho, nsteps, 1.0, 1.0, 0, False, *_outcome(1), schedule=prepared, t0=t0)
+        clock["t"] += nsteps
+
+    label_s = f"advance, schedule (a breakpoint every {every} steps)"
+    # the same number of steps per call for both, calls alternating, many short repeats:
+    # the minimum of each and the median of the pairwise ratios (robust to load)
+    nsteps, reps = 2000, (150 if quick else 500)
+    plain(nsteps)
+    scheduled(nsteps)
+    tp, ts = [], []
+    for _ in range(reps):
+        for call, acc in ((plain, tp), (scheduled, ts)):
+            t0 = time.perf_counter()
+            call(nsteps)
+            acc.append((time.perf_counter() - t0) / (nsteps * L_REF) * 1e9)
+    tp_a, ts_a = np.array(tp), np.array(ts)
+    rows = {"advance, plain": {"ns_min": float(tp_a.min()), "ns_median": float(np.median(tp_a)),
+                               "nsteps": nsteps, "repeats": reps},
+            label_s: {"ns_min": float(ts_a.min()), "ns_median": float(np.median(ts_a)),
+                      "nsteps": nsteps, "repeats": reps}}
+    kernel_ratio = float(ts_a.min() / tp_a.min())
+    pair_ratio = float(np.median(ts_a / tp_a))
+
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    n, t_max = 16, (10_000 if quick else 100_000)
+    n_breaks = 20
+    breaks = [{"t": float(round(t_max * (k + 1) / (n_breaks + 1))),
+               "gamma": 0.95 if k % 2 == 0 else 1.0} for k in range(n_breaks)]
+    plain_scene = granlog.Scene(L=L_REF, seeds=n, t_max=t_max, n_times=50)
+    sched_scene = plain_scene.replace(schedule=breaks)
+    granlog.run(granlog.Scene(L=64, seeds=2, t_max=10, n_times=2, schedule=[
+        {"t": 5.0, "gamma": 0.9}]), progress=False)
+    best = {"plain": np.inf, "schedule": np.inf}
+    cpu = {"plain": np.inf, "schedule": np.inf}
+    for _ in range(2 if quick else 4):
+        for key, sc in (("plain", plain_scene), ("schedule", sched_scene)):
+            t0, c0 = time.perf_counter(), time.process_time()
+            granlog.run(sc, progress=False)
+            best[key] = min(best[key], time.perf_counter() - t0)
+            cpu[key] = min(cpu[key], time.process_time() - c0)
+    return {"kernel": rows, "every": every, "kernel_ratio": kernel_ratio,
+            "kernel_pair_ratio": pair_ratio,
+            "run": {"seeds": n, "L": L_REF, "t_max": t_max, "breakpoints": n_breaks,
+                    "threads": numba.config.NUMBA_NUM_THREADS,
+                    "plain_s": best["plain"], "schedule_s": best["schedule"],
+                    "plain_cpu_s": cpu["plain"], "schedule_cpu_s": cpu["schedule"],
+                    "ratio": best["schedule"] / best["plain"],
+                    "cpu_ratio": cpu["schedule"] / cpu["plain"]},
+            "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+
+
 # ------------------------------------------------------------------ outputs
 
 
@@ -791,11 +878,40 @@ def _markdown(res, command):
               f"- the bare kernel on the same work: {ee['kernel_ns_per_update']:.3f} ns",
               ""]
     lines += _markdown_top_tracking(res["top_tracking"])
+    if "schedule" in res:
+        lines += _markdown_schedule(res["schedule"])
     lines += ["", "## Goals (issues 3 and 18)", ""]
     for k, v in res["goals"].items():
         lines.append(f"- {k}: {v['value']:.3g} (goal {v['goal']}) -> "
                      f"{'met' if v['met'] else 'NOT met'}")
     return "\n".join(lines) + "\n"
+
+
+def _markdown_schedule(sc):
+    r = sc["run"]
+    lines = ["", "## A schedule of gamma and D (issue 15)", "",
+             "The kernel switches the parameters at the breakpoints inside the compiled "
+             "call (the steps of a segment run as one loop with that segment's constants). "
+             "Interleaved in this process, one seed, one thread, L = 1024, the same state "
+             f"before every call; the schedule has a breakpoint every {sc['every']} steps "
+             "and gamma = D = 1 on every segment (the same arithmetic as the plain call: "
+             "the difference is the cost of switching):", "",
+             "| kernel | ns per site update (min) | median |", "|---|---:|---:|"]
+    for k, row in sc["kernel"].items():
+        lines.append(f"| {k} | {row['ns_min']:.3f} | {row['ns_median']:.3f} |")
+    lines += ["", f"- with a schedule / plain, minimum over the repeats: "
+              f"**{sc['kernel_ratio']:.3f}** (goal <= 1.05); median of the ratios of the "
+              f"alternating pairs: {sc['kernel_pair_ratio']:.3f}",
+              "", f"`granlog.run`, {r['seeds']} seeds, L = {r['L']}, t_max = {r['t_max']:g}, "
+              f"{r['threads']} threads, plain and with {r['breakpoints']} breakpoints "
+              "(gamma alternating between 1 and 0.95; runs alternating, best of the "
+              "repeats):", "",
+              "| | wall | CPU |", "|---|---:|---:|",
+              f"| plain | {r['plain_s']:.3f} s | {r['plain_cpu_s']:.3f} s |",
+              f"| schedule | {r['schedule_s']:.3f} s | {r['schedule_cpu_s']:.3f} s |",
+              f"| ratio | {r['ratio']:.3f} | {r['cpu_ratio']:.3f} |",
+              "", f"Load average after this section: {_fmt_load(sc['loadavg'])}."]
+    return lines
 
 
 def _markdown_top_tracking(tt):
@@ -857,6 +973,7 @@ def main(out_dir, quick=False):
     res["end_to_end"] = _end_to_end(quick)
     res["compile"] = _compile_times(quick)
     res["top_tracking"] = _top_tracking(quick)
+    res["schedule"] = _schedule(quick)
     res["machine"]["loadavg_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
 
     g = res["peers"]["granlog, exponential"]
@@ -888,6 +1005,12 @@ def main(out_dir, quick=False):
                          "(issue 18)"] = {
                 "value": r["cpu_speedup"], "goal": f">= {GOALS['paper_scene_speedup']}",
                 "met": r["cpu_speedup"] >= GOALS["paper_scene_speedup"]}
+    res["goals"]["kernel with a schedule / plain kernel (issue 15)"] = {
+        "value": res["schedule"]["kernel_ratio"], "goal": "<= 1.05",
+        "met": res["schedule"]["kernel_ratio"] <= 1.05}
+    res["goals"]["granlog.run with a schedule / plain, CPU time (issue 15)"] = {
+        "value": res["schedule"]["run"]["cpu_ratio"], "goal": "<= 1.05",
+        "met": res["schedule"]["run"]["cpu_ratio"] <= 1.05}
     lc = [r["granlog_ns"] for r in res["l_curve"]]
     comp = res["compile"]
     threads = f"2 threads x{sp16:.2f} at 16 seeds" if sp16 is not None else "1 thread only"
@@ -900,6 +1023,8 @@ def main(out_dir, quick=False):
         f"{res['equality']['n_steps']:g} steps; t = 1e5 paper state "
         f"{tt['ratio_paper_to_full']:.2f} of a full column per step, paper scenes "
         + ", ".join(f"x{r['cpu_speedup']:.2f}" for r in tt["scenes"]) + " (CPU time)"
+        + f"; schedule x{res['schedule']['kernel_ratio']:.3f} of plain (kernel), "
+        f"x{res['schedule']['run']['cpu_ratio']:.3f} (run, CPU)"
         + "; first call "
         f"{comp['cold']['advance_first_call_s']:.1f} s"
         f" cold, {comp['cached']['advance_first_call_s']:.2f} s cached"

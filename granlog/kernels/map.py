@@ -72,9 +72,11 @@ y > 0 and ``rho(z) / (1 + e)`` otherwise) and ``rho + D * (F(z+1) - F(z))``.
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -94,6 +96,7 @@ __all__ = [
     "EXPONENTIAL",
     "FERMI",
     "FLUSH_DENORMALS",
+    "KernelSchedule",
     "LAW_CODES",
     "RANGE_TOL",
     "TRACK_TOP",
@@ -102,6 +105,7 @@ __all__ = [
     "find_gap_origin",
     "flux_pass",
     "occupied_height",
+    "prepare_schedule",
     "reduce_observables",
     "step_once",
     "update_pass",
@@ -514,25 +518,49 @@ def _in_blocks(kernel, rho, args):
 
 def _tracking(D):
     """Track the top? :data:`TRACK_TOP`, and D finite (+0 + D * 0 is +0 for finite D only)."""
-    return bool(TRACK_TOP) and bool(np.all(np.isfinite(np.asarray(D, dtype=np.float64))))
+    return bool(TRACK_TOP) and math.isfinite(float(D))
+
+
+class KernelSchedule(NamedTuple):
+    """A schedule as the kernels take it (:func:`prepare_schedule`)."""
+
+    t: np.ndarray  #: (K,) int64 breakpoints, strictly increasing
+    D: np.ndarray  #: (K + 1,) D on each segment
+    inv_gamma: np.ndarray  #: (K + 1,) 1 / gamma on each segment
+    track: bool  #: every D finite (top tracking allowed)
+
+
+def prepare_schedule(schedule):
+    """The kernels' form of ``(t (K,), gamma (K + 1,), D (K + 1,))``, checked once.
+
+    Pass the result as ``schedule=`` to :func:`advance` and :func:`find_gap_origin`
+    (a plain tuple is prepared on every call, which costs O(K)).
+    """
+    if isinstance(schedule, KernelSchedule):
+        return schedule
+    bt_f, gs, Ds = (np.asarray(x, dtype=np.float64) for x in schedule)
+    if bt_f.ndim != 1 or gs.shape != (bt_f.size + 1,) or Ds.shape != gs.shape:
+        raise ValueError("schedule must be (t (K,), gamma (K + 1,), D (K + 1,))")
+    bt = np.asarray(bt_f, dtype=np.int64)
+    if np.any(bt != bt_f) or np.any(np.diff(bt) <= 0):
+        raise ValueError("schedule breakpoints must be strictly increasing integers")
+    return KernelSchedule(np.ascontiguousarray(bt), np.ascontiguousarray(Ds),
+                          np.ascontiguousarray(1.0 / gs), bool(np.all(np.isfinite(Ds))))
+
+
+_NO_BREAKS = np.zeros(0, np.int64)
 
 
 def _schedule_args(n, D, gamma, schedule, t0):
     """Kernel arrays (breakpoints, D and 1/gamma per segment, start step per seed)."""
     if schedule is None:
-        bt = np.zeros(0, np.int64)
-        Ds = np.array([float(D)])
-        gs = np.array([float(gamma)])
+        ks = KernelSchedule(_NO_BREAKS, np.array([float(D)]), np.array([1.0 / float(gamma)]),
+                            math.isfinite(float(D)))
     else:
-        bt_f, gs, Ds = (np.asarray(x, dtype=np.float64) for x in schedule)
-        if bt_f.ndim != 1 or gs.shape != (bt_f.size + 1,) or Ds.shape != gs.shape:
-            raise ValueError("schedule must be (t (K,), gamma (K + 1,), D (K + 1,))")
-        bt = np.asarray(bt_f, dtype=np.int64)
-        if np.any(bt != bt_f) or np.any(np.diff(bt) <= 0):
-            raise ValueError("schedule breakpoints must be strictly increasing integers")
+        ks = prepare_schedule(schedule)
     start = (np.zeros(n, np.int64) if t0 is None
              else np.ascontiguousarray(np.broadcast_to(np.asarray(t0, np.int64), (n,))))
-    return bt, np.ascontiguousarray(Ds), np.ascontiguousarray(1.0 / gs), start
+    return ks.t, ks.D, ks.inv_gamma, start, bool(TRACK_TOP) and ks.track
 
 
 def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site, *,
@@ -559,8 +587,9 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site,
         this call) and ``bad_site`` (0-based), and stops that seed at that step.
     status, bad_step, bad_site : ndarray, shape (n,), int64
         Per-seed outcome; seeds whose ``status`` is already non-zero are skipped.
-    schedule : (t, gamma, D), optional
-        Piecewise-constant parameters (they replace ``D`` and ``gamma``): integer
+    schedule : (t, gamma, D) or KernelSchedule, optional
+        Piecewise-constant parameters (they replace ``D`` and ``gamma``; prepare them
+        once with :func:`prepare_schedule` for repeated calls): integer
         breakpoints ``t`` (K,), strictly increasing, and the values ``gamma``, ``D``
         (K + 1,) in force on each segment (as
         :meth:`granlog.solvers.base.Problem.segments`): the step from absolute step a to
@@ -581,9 +610,9 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site,
     ``prange`` was erratic (0.7x to 2x), that of the pool steady at 1.8-1.9x
     (``benchmarks/map_throughput.py`` measures both).
     """
-    bt, Ds, igs, start = _schedule_args(rho.shape[0], D, gamma, schedule, t0)
+    bt, Ds, igs, start, track = _schedule_args(rho.shape[0], D, gamma, schedule, t0)
     args = (int(nsteps), bt, Ds, igs, start, int(law), bool(check_range),
-            status, bad_step, bad_site, bool(FLUSH_DENORMALS), _tracking(Ds))
+            status, bad_step, bad_site, bool(FLUSH_DENORMALS), track)
     _in_blocks(_advance_rows, rho, args)
 
 
@@ -687,10 +716,10 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
     threads likewise. ``schedule`` and ``t0`` as in :func:`advance` (the parameters
     switch at the breakpoints during the search too).
     """
-    bt, Ds, igs, start = _schedule_args(rho.shape[0], D, gamma, schedule, t0)
+    bt, Ds, igs, start, track = _schedule_args(rho.shape[0], D, gamma, schedule, t0)
     args = (bt, Ds, igs, start, int(law), float(gap_threshold), float(threshold),
             int(max_steps), bool(check_range), t_origin, status, bad_step, bad_site,
-            bool(FLUSH_DENORMALS), _tracking(Ds))
+            bool(FLUSH_DENORMALS), track)
     _in_blocks(_gap_origin_rows, rho, args)
 
 

@@ -44,7 +44,7 @@ def _raise_unstable(problem, seeds, status, bad_step, bad_site, base_step, rho):
     )
 
 
-def _kernel_schedule(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def _kernel_schedule(problem: Problem) -> K.KernelSchedule | None:
     """The schedule as the kernels take it (integer breakpoints), or None (one segment)."""
     bt, g, d = problem.segments()
     if bt.size == 0:
@@ -53,7 +53,7 @@ def _kernel_schedule(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarr
         k = int(np.flatnonzero(bt != np.round(bt))[0])
         raise SceneError(f"schedule: breakpoint t = {bt[k]!r} is not a whole step: the map "
                          "counts whole steps, so breakpoints must be integers")
-    return bt, g, d
+    return K.prepare_schedule((bt, g, d))
 
 
 #: Work of one compiled call, in site updates per thread: ~0.1-0.2 s, so that Ctrl-C is
@@ -70,8 +70,7 @@ def steps_per_call(n_seeds: int, L: int) -> int:
 
 def _find_gap_origin(problem: Problem, rho: np.ndarray, law: int, check_range: bool,
                      chunk: int, seeds: list[int], base: np.ndarray,
-                     schedule: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-                     ) -> np.ndarray:
+                     schedule: K.KernelSchedule | None = None) -> np.ndarray:
     """Steps to each seed's gap origin (state left there), searched in bounded calls.
 
     Seeds still searching after a call continue from where they are (the search is the
