@@ -7,10 +7,17 @@ Fit archives given (``granlog fit``) are used; missing fits are made on the fly.
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import xarray as xr
+
 HELP = "draw the paper's figures (profiles, rho(t) with Eq. (1), profiles with Eq. (13))"
 
 
-def add_arguments(p):
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run", metavar="RUN.nc", help="run archive (granlog run)")
     p.add_argument("fits", metavar="FITS.nc", nargs="*",
                    help="fit archives of that run (Knight and/or profile fits)")
@@ -21,7 +28,7 @@ def add_arguments(p):
                         "(default: the last two output times)")
 
 
-def _check_fits_of_run(path, fits, ds):
+def _check_fits_of_run(path: str, fits: xr.Dataset, ds: xr.Dataset) -> None:
     """The fits must come from this run: same scene, and seeds the run has."""
     from ..errors import SceneError
 
@@ -36,8 +43,7 @@ def _check_fits_of_run(path, fits, ds):
                              "give the fits of this run")
 
 
-def main(args):
-    from pathlib import Path
+def main(args: argparse.Namespace) -> int:
 
     from .. import fit_profile, open_archive
     from ..errors import SceneError
@@ -48,7 +54,7 @@ def main(args):
     for i, path in enumerate(inputs):
         if not path.exists():
             raise SceneError(f"{'run' if i == 0 else 'fit'} archive {path}: no such file")
-    out = check_folder(args.output, inputs=inputs)
+    check_folder(args.output, inputs=inputs, create=False)  # refused before any work
     ds = open_archive(args.run, kind="run")
     dims = str(ds.attrs.get("sweep_dims", "")).strip()
     if dims:
@@ -70,6 +76,7 @@ def main(args):
             raise SceneError(f"{path}: a {kind!r} archive, expected fit_knight or "
                              "fit_profile")
         _check_fits_of_run(path, f, ds)
+    out = check_folder(args.output, inputs=inputs)  # every input checked: make the folder
     if profile is None and args.times is not None and "rho" in ds:
         profile = fit_profile(ds, times=args.times)
     paths = plot_run(ds, out, knight=knight, profile=profile, seed=args.seed)
