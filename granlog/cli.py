@@ -55,6 +55,7 @@ COMMANDS = {
     "stress": "granlog.commands.stress",
     "bench": "granlog.commands.bench",
     "scenes": "granlog.commands.scenes",
+    "study": "granlog.commands.study",
 }
 
 #: Errors a user causes (exit 2): bad input, paths, archives, schedulers, and the
