@@ -22,6 +22,8 @@ gamma, seeds as points, theory as lines) and ``knight-map.md`` (the answers in n
 from __future__ import annotations
 
 import math
+import sys
+import types
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -295,6 +297,7 @@ def _assemble(setup: KnightMapSetup, fits: xr.Dataset, ident: np.ndarray, runs: 
         "units": "1"})
     res.attrs.update({
         "granlog_kind": "fit_knight", "study": "knight-map", "granlog_version": __version__,
+        "L": setup.L, "mobility": setup.mobility, "t_end": setup.t_max,
         "setting": (f"map Eq. (10), L = {setup.L}, {setup.mobility} mobility, uniform [0, 1] "
                     f"start, origin = start, seeds 0..{setup.seeds - 1}, t = 0 .. "
                     f"{setup.t_max:g} ({setup.n_times} log-spaced times), "
@@ -362,7 +365,10 @@ def _plot(res: xr.Dataset, path: Path) -> None:
         ax.set_xlabel(r"$\gamma$")
         ax.set_ylabel(labels[p])
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"Knight law Eq. (1) across gamma: {res.attrs['setting']}", fontsize=8)
+    import textwrap
+
+    fig.suptitle("Knight law Eq. (1) across gamma (identified fits only): "
+                 + textwrap.fill(str(res.attrs["setting"]), 130), fontsize=8)
     save(fig, path)
 
 
@@ -426,12 +432,30 @@ def _report(setup: KnightMapSetup, res: xr.Dataset, slopes: dict[str, dict[str, 
         if w == "theory":
             continue
         gm, tm = _seed_mean(res, w, "G"), _seed_mean(res, w, "tau")
-        lines.append(
-            f"* **Lattice, window {w}**: G goes from {_fmt(gm[0])} (gamma = {g[0]:.3g}) to "
-            f"{_fmt(gm[-1])} (gamma = {g[-1]:.3g}); log-log slope d ln G / d ln gamma = "
-            f"{_fmt(sl['G'][0])} ± {_fmt(sl['G'][1])}. tau goes from {_fmt(tm[0])} to "
-            f"{_fmt(tm[-1])}; slope d ln tau / d ln gamma = {_fmt(sl['tau'][0])} ± "
-            f"{_fmt(sl['tau'][1])}.")
+        have = np.flatnonzero(np.isfinite(gm) & np.isfinite(tm))
+        ident = res["identified"].sel(window=w)
+        lo_w = float(res["window_t_min"].sel(window=w))
+        hi_w = float(res["window_t_max"].sel(window=w))
+        if have.size == 0:
+            lines.append(f"* **Lattice, window {w}** (t {lo_w:g} .. {hi_w:g}): no fit "
+                         "identifies the four parameters at any gamma.")
+        else:
+            i0, i1 = int(have[0]), int(have[-1])
+            lines.append(
+                f"* **Lattice, window {w}** (t {lo_w:g} .. {hi_w:g}): identified at "
+                f"{int(ident.sum())} of {ident.size} fits, for gamma {g[i0]:.3g} .. "
+                f"{g[i1]:.3g}. There G goes from {_fmt(gm[i0])} to {_fmt(gm[i1])}, log-log "
+                f"slope d ln G / d ln gamma = {_fmt(sl['G'][0])} ± {_fmt(sl['G'][1])}; tau "
+                f"from {_fmt(tm[i0])} to {_fmt(tm[i1])}, slope d ln tau / d ln gamma = "
+                f"{_fmt(sl['tau'][0])} ± {_fmt(sl['tau'][1])} (slopes need 3 gammas).")
+        bad = res["success"].sel(window=w).values & ~ident.values
+        tau_bad = res["value"].sel(window=w, param="tau").values[bad]
+        if bad.any():
+            lines.append(
+                f"  Of the {int(bad.sum())} converged fits that are not identified, "
+                f"{int(np.sum(tau_bad > hi_w))} have tau beyond the window's end: there "
+                "ln(1 + t / tau) ~ t / tau and Eq. (1) degenerates to rho_inf - "
+                "delta_rho_inf / (1 + (G / tau) t), which fixes G / tau but not G and tau.")
     st = slopes["theory"]
     tg, tt = th.sel(param="G").values, th.sel(param="tau").values
     lines.append(
@@ -501,3 +525,13 @@ def _report(setup: KnightMapSetup, res: xr.Dataset, slopes: dict[str, dict[str, 
         "",
     ]
     return "\n".join(lines)
+
+
+class _CallableModule(types.ModuleType):
+    """This module, callable as :func:`knight_map` (``granlog.studies.knight_map(...)``)."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> dict[str, Any]:
+        return knight_map(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
