@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import math
 import sys
-import types
 import time as _time
+import types
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
