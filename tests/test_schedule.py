@@ -439,3 +439,17 @@ def test_sweep_members_carry_the_schedule_and_its_bound():
     np.testing.assert_array_equal(ds["D_in_force"].sel(gamma=0.5).values,
                                   np.where(t >= 50.0, 0.9, 0.5))
     assert list(ds["status"].values) == ["ok", "ok", "failed"]
+
+
+def test_ode_gap_origin_records_the_breakpoints_on_each_seeds_axis():
+    sched = [{"t": 40.0, "gamma": 0.6}, {"t": 300.0, "gamma": 1.8, "D": 0.7}]
+    s = Scene(L=32, seeds=2, times=[0.0, 10.0, 100.0, 400.0], solver="ode", origin="gap",
+              gap_threshold=0.8, schedule=sched)
+    ds = run_scene(s)
+    t0 = ds["t_origin"].values
+    np.testing.assert_allclose(ds["schedule_time"].values, np.array([[40.0, 300.0]]) - t0[:, None])
+    for i in range(2):
+        for k, t in enumerate(ds["time"].values):
+            g, d = _in_force(t0[i] + t, 1.0, 1.0, sched)
+            assert ds["gamma_in_force"].values[i, k] == g
+            assert ds["D_in_force"].values[i, k] == d
