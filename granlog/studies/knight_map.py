@@ -448,7 +448,8 @@ def _report(setup: KnightMapSetup, res: xr.Dataset, slopes: dict[str, dict[str, 
                 f"slope d ln G / d ln gamma = {_fmt(sl['G'][0])} ± {_fmt(sl['G'][1])}; tau "
                 f"from {_fmt(tm[i0])} to {_fmt(tm[i1])}, slope d ln tau / d ln gamma = "
                 f"{_fmt(sl['tau'][0])} ± {_fmt(sl['tau'][1])} (slopes need 3 gammas).")
-        bad = res["success"].sel(window=w).values & ~ident.values
+        converged = res["value"].sel(window=w).notnull().all("param").values  # kept values
+        bad = converged & ~ident.values
         tau_bad = res["value"].sel(window=w, param="tau").values[bad]
         if bad.any():
             lines.append(
