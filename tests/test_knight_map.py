@@ -102,7 +102,7 @@ def test_report_answers_in_numbers(quick):
 def test_python_api_and_bad_input(tmp_path):
     import granlog.studies as studies
     from granlog import SceneError
-    from granlog.studies.knight_map import knight_map_setup
+    from granlog.studies.intensity import knight_map_setup
 
     setup = knight_map_setup(quick=True, D="bound")
     assert setup.D is None and setup.D_of(3.0) == pytest.approx(math.e / 3.0)
@@ -110,7 +110,6 @@ def test_python_api_and_bad_input(tmp_path):
         knight_map_setup(gammas=[0.5, 3.0], D=1.0)
     with pytest.raises(SceneError, match="need at least 2 distinct values"):
         knight_map_setup(gammas=[1.0])
-    import granlog.studies.knight_map  # noqa: F401  (the module is callable)
 
     res = studies.knight_map(tmp_path / "two", quick=True, gammas=[0.7, 1.4], seeds=1,
                              progress=False)
@@ -131,7 +130,7 @@ def test_cli_refuses_bad_invocations_before_work(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_default_size(tmp_path):
-    from granlog.studies.knight_map import knight_map
+    from granlog.studies.intensity import knight_map
 
     res = knight_map(tmp_path, progress=False)
     ds = res["dataset"]

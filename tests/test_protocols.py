@@ -22,7 +22,7 @@ def _density(rho):
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
-    from granlog.studies.protocols import run_protocols
+    from granlog.studies.tapping import run_protocols
 
     out = tmp_path_factory.mktemp("protocols")
     res = run_protocols(out, quick=True, progress=False)
@@ -114,7 +114,6 @@ def test_ramp_is_the_scheduled_map_and_irreversible(quick):
 
 def test_cli_and_callable_module(tmp_path, capsys):
     import granlog.studies as studies
-    import granlog.studies.protocols  # noqa: F401
 
     assert callable(studies.protocols)
     f = tmp_path / "file"
@@ -128,7 +127,7 @@ def test_cli_and_callable_module(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_default_size(tmp_path):
-    from granlog.studies.protocols import run_protocols
+    from granlog.studies.tapping import run_protocols
 
     res = run_protocols(tmp_path, progress=False)
     assert res["switch"].sizes["seed"] == 4 and res["setup"].L == 1024

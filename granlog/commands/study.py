@@ -1,9 +1,9 @@
 """``granlog study NAME -o DIR [--quick]``: studies beyond the paper (docs/protocols.md).
 
 * ``knight-map``: Eq. (1) fitted across the tapping intensity gamma on the lattice, with
-  the paper's theory (Eq. (30)) beside it (:mod:`granlog.studies.knight_map`);
+  the paper's theory (Eq. (30)) beside it (:mod:`granlog.studies.intensity`);
 * ``protocols``: tapping protocols, a sudden switch of gamma (the memory-effect test)
-  and a ramp of gamma up and down (:mod:`granlog.studies.protocols`).
+  and a ramp of gamma up and down (:mod:`granlog.studies.tapping`).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ HELP = "studies beyond the paper: knight-map (Eq. (1) across gamma), protocols (
 
 #: study name -> (module, function) of granlog.studies
 STUDIES = {
-    "knight-map": ("granlog.studies.knight_map", "knight_map"),
-    "protocols": ("granlog.studies.protocols", "run_protocols"),
+    "knight-map": ("granlog.studies.intensity", "knight_map"),
+    "protocols": ("granlog.studies.tapping", "run_protocols"),
 }
 
 

@@ -22,9 +22,7 @@ gamma, seeds as points, theory as lines) and ``knight-map.md`` (the answers in n
 from __future__ import annotations
 
 import math
-import sys
 import time as _time
-import types
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -525,13 +523,3 @@ def _report(setup: KnightMapSetup, res: xr.Dataset, slopes: dict[str, dict[str, 
         "",
     ]
     return "\n".join(lines)
-
-
-class _CallableModule(types.ModuleType):
-    """This module, callable as :func:`knight_map` (``granlog.studies.knight_map(...)``)."""
-
-    def __call__(self, *args: Any, **kwargs: Any) -> dict[str, Any]:
-        return knight_map(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule

@@ -25,9 +25,7 @@ Outputs (through :mod:`granlog.outputs`): ``protocols-switch.nc``,
 from __future__ import annotations
 
 import math
-import sys
 import time as _time
-import types
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -619,13 +617,3 @@ def _report(setup: ProtocolSetup, sw: xr.Dataset, ramp: xr.Dataset,
         "",
     ]
     return "\n".join(lines)
-
-
-class _CallableModule(types.ModuleType):
-    """This module, callable as :func:`run_protocols` (``granlog.studies.protocols(...)``)."""
-
-    def __call__(self, *args: Any, **kwargs: Any) -> dict[str, Any]:
-        return run_protocols(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
