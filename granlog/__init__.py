@@ -31,6 +31,7 @@ _EXPORTS: dict[str, str] = {
     "ensemble_summary": "granlog.fit.summary",
     "compare_laws": "granlog.fit.compare",
     "model_result": "granlog.fit.interop",
+    "calibrate": "granlog.calibration.core",
     "GranlogError": "granlog.errors",
     "SceneError": "granlog.errors",
     "ArchiveError": "granlog.errors",
@@ -62,6 +63,7 @@ __all__ = [
     "FitError",
     "compare_laws",
     "model_result",
+    "calibrate",
     "GranlogError",
     "SolverError",
     "ExecutionError",
@@ -85,6 +87,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # the names, for type checkers and IDEs
     from .api import run
     from .archive import open_archive, to_netcdf
+    from .calibration.core import calibrate
     from .errors import (
         ArchiveError,
         ExecutionError,

@@ -32,6 +32,7 @@ REQUIRED_VARIABLES: dict[str, tuple[str, ...]] = {
     "fit_knight": ("value", "stderr", "success"),
     "fit_profile": ("value", "stderr", "success"),
     "compare": ("value", "success"),
+    "calibration": ("value", "stderr", "success", "data", "best_fit"),
 }
 
 

@@ -4,7 +4,7 @@ granlog is built in layers that import only downward::
 
     base (errors, version, checks, progress) -> model (mobility, observables, initial)
     -> scene (fields, grid, scene) -> kernels -> solvers -> data (dataset, archive)
-    -> engine -> fit -> sweep -> api (granlog.api, the package root)
+    -> engine -> fit -> sweep -> api (granlog.api, granlog.calibration, the package root)
     -> top (cli, commands, studies, plotting)
 
 A module may import modules of its own layer or of lower layers, never of a higher
@@ -38,7 +38,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("granlog.engine",),
     ("granlog.fit",),
     ("granlog.sweep",),
-    ("granlog.api", "granlog.calibrate", "granlog"),
+    ("granlog.api", "granlog.calibration", "granlog"),
     ("granlog.plotting", "granlog.studies", "granlog.cli", "granlog.commands"),
 )
 
