@@ -1,6 +1,8 @@
 # granlog: the two commands of the README, and a few more.
 #   make demo   creates .venv, installs granlog, runs the paper reproduction (granlog paper)
 #   make test   creates .venv, installs granlog with its test extras, runs the whole test suite
+#               and builds the documentation site (make docs)
+#   make docs   builds the documentation site into site/ (strict: any warning fails), offline
 # Both are idempotent: a second call installs nothing.
 
 PYTHON ?= python3
@@ -9,8 +11,9 @@ BIN    := $(VENV)/bin
 OUT    ?= demo-out
 export FIPY_SOLVERS := scipy
 export MPLBACKEND := Agg
+export NO_MKDOCS_2_WARNING := 1
 
-.PHONY: demo test test-slow lint bench validate stress clean venv
+.PHONY: demo test test-slow lint docs bench validate stress clean venv
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,8 +33,15 @@ venv: $(VENV)/.installed-test
 demo: $(VENV)/.installed-demo
 	$(BIN)/granlog paper -o $(OUT)
 
+# the docs build first, so that pytest's summary closes the output
 test: $(VENV)/.installed-test
+	$(MAKE) --no-print-directory docs
 	$(BIN)/python -m pytest -n 2 -m "not slow"
+
+# the site, with its examples executed; strict: a warning, a broken link or a failing
+# example fails the build
+docs: $(VENV)/.installed-test
+	$(BIN)/mkdocs build --strict --clean -d site
 
 test-slow: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -n 2 -m slow
@@ -52,4 +62,4 @@ stress: $(VENV)/.installed-test
 	$(BIN)/granlog stress -o stress-out
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache demo-out bench-out validation-out stress-out
+	rm -rf $(VENV) build *.egg-info .pytest_cache demo-out bench-out validation-out stress-out site

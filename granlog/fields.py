@@ -34,6 +34,7 @@ __all__ = [
     "range_text",
     "SCHEDULE_KEYS",
     "SCHEDULE_LIMIT",
+    "KIND_TYPES",
 ]
 
 #: The solvers a scene may name (``auto`` picks one of the others).
@@ -67,6 +68,21 @@ N_TIMES_LIMIT = 1_000_000
 SCHEDULE_KEYS = ("t", "gamma", "D")
 #: Largest number of ``schedule`` entries.
 SCHEDULE_LIMIT = 100_000
+
+#: The type of a field of each kind, in words (TOML / Python), for the reference docs.
+KIND_TYPES: dict[str, str] = {
+    "int": "integer",
+    "float": "float",
+    "bool": "bool",
+    "choice": "string (one of)",
+    "seeds": "integer or list of integers",
+    "initial": "string or array",
+    "times": "list of floats",
+    "path": "path",
+    "str": "string",
+    "table": "table of lists",
+    "schedule": "list of tables",
+}
 
 
 @dataclass(frozen=True)
@@ -124,6 +140,11 @@ class FieldSpec:
         raise TypeError(f"field {self.name}: kind {self.kind!r} is checked by the scene")
 
     @property
+    def type_text(self) -> str:
+        """The field's type in words (for the reference docs)."""
+        return KIND_TYPES[self.kind]
+
+    @property
     def allowed(self) -> str:
         """The allowed values in words (for the reference docs)."""
         if self.kind == "choice":
@@ -155,7 +176,7 @@ def range_text(lo: float | None, hi: float | None, lo_open: bool = False,
 #: Every scene field, in the order of :class:`~granlog.Scene`.
 SCENE_FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("L", "int", 1024, "number of lattice sites z = 1..L", lo=2, hi=L_LIMIT,
-              sweepable=True, note=f"seeds x L <= {VALUES_LIMIT:g}"),
+              sweepable=True, note=f"seeds x L <= 2**{VALUES_LIMIT.bit_length() - 1}"),
     FieldSpec("gamma", "float", 1.0, "tapping parameter gamma of the mobility", lo=0.0,
               lo_open=True, sweepable=True,
               note=f"within [{GAMMA_RANGE[0]:g}, {GAMMA_RANGE[1]:g}]"),
@@ -229,3 +250,4 @@ FIELDS_BY_NAME: dict[str, FieldSpec] = {f.name: f for f in SCENE_FIELDS}
 SWEEPABLE: tuple[str, ...] = ("gamma", "D", "L", "mobility", "low", "high", "gap_threshold",
                               "interface_threshold", "meanfield_prefactor")
 assert set(SWEEPABLE) == {f.name for f in SCENE_FIELDS if f.sweepable}
+assert {f.kind for f in SCENE_FIELDS} <= set(KIND_TYPES)

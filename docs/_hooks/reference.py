@@ -1,0 +1,181 @@
+"""MkDocs hook: the reference pages generated from the code, so that they cannot drift.
+
+A page asks for a generated part with a marker comment on a line of its own:
+
+- ``<!-- granlog:api -->``: one mkdocstrings block per name of ``granlog.__all__``;
+- ``<!-- granlog:cli -->``: the ``--help`` of ``granlog`` and of every sub-command, from
+  the argparse parser that the command line itself uses (``granlog.cli.build_parser``);
+- ``<!-- granlog:scene-fields -->``: the table of the scene fields, from
+  ``granlog.fields.SCENE_FIELDS`` (the table the scene's validation uses);
+- ``<!-- granlog:bundled-scenes -->``: the scenes shipped with granlog.
+
+``tests/test_docs.py`` checks what these functions produce (every command, field and
+public name) and that the pages carry the markers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+from collections.abc import Iterator
+from typing import Any
+
+MARKERS = ("api", "cli", "scene-fields", "bundled-scenes")
+
+#: width of the rendered --help text (argparse reads COLUMNS)
+HELP_WIDTH = 88
+
+
+# ----------------------------------------------------------------------------- API
+def api_names() -> list[str]:
+    """The public names, in the order of ``granlog.__all__``."""
+    import granlog
+
+    return list(granlog.__all__)
+
+
+def _api_target(name: str) -> str:
+    """The dotted path where the name is defined (mkdocstrings reads it from there)."""
+    import granlog
+
+    if name == "__version__":
+        return "granlog._version.__version__"
+    module = granlog._EXPORTS.get(name)
+    if module is None:  # bound eagerly in granlog/__init__.py
+        module = getattr(granlog, name).__module__
+    return f"{module}.{name}"
+
+
+def api_reference() -> str:
+    """Markdown: one ``:::`` block per public name, grouped as in the package."""
+    blocks = []
+    for name in api_names():
+        blocks.append(f"::: {_api_target(name)}\n    options:\n      heading: \"{name}\"\n"
+                      "      toc_label: \"" + name + "\"\n")
+    return "\n".join(blocks)
+
+
+# ----------------------------------------------------------------------------- CLI
+@contextlib.contextmanager
+def _columns(width: int) -> Iterator[None]:
+    old = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = str(width)
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("COLUMNS", None)
+        else:
+            os.environ["COLUMNS"] = old
+
+
+def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    out: dict[str, argparse.ArgumentParser] = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            out.update(action.choices)
+    return out
+
+
+def cli_commands() -> list[tuple[str, argparse.ArgumentParser]]:
+    """``(prog, parser)`` of ``granlog`` and of every sub-command, depth first."""
+    from granlog.cli import build_parser
+
+    found: list[tuple[str, argparse.ArgumentParser]] = []
+
+    def walk(prog: str, parser: argparse.ArgumentParser) -> None:
+        found.append((prog, parser))
+        for name, sub in _subcommands(parser).items():
+            walk(f"{prog} {name}", sub)
+
+    walk("granlog", build_parser())
+    return found
+
+
+def cli_reference() -> str:
+    """Markdown: a section per command with its ``--help`` text."""
+    parts = []
+    with _columns(HELP_WIDTH):
+        for prog, parser in cli_commands():
+            level = "##" if prog.count(" ") <= 1 else "###"
+            text = parser.format_help().rstrip()
+            parts.append(f"{level} `{prog}`\n\n```text\n{text}\n```\n")
+    return "\n".join(parts)
+
+
+# --------------------------------------------------------------------------- scenes
+def _cell(text: object) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _default(value: Any) -> str:
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "`true`" if value else "`false`"
+    if isinstance(value, str):
+        return f'`"{value}"`'
+    if isinstance(value, dict) and not value:
+        return "`{}`"
+    return f"`{value!r}`"
+
+
+def scene_reference() -> str:
+    """Markdown: the table of every scene field (type, default, allowed, sweepable)."""
+    from granlog.fields import SCENE_FIELDS
+
+    rows = ["| field | type | default | allowed | sweepable | meaning |",
+            "|---|---|---|---|---|---|"]
+    for f in SCENE_FIELDS:
+        rows.append(f"| `{f.name}` | {_cell(f.type_text)} | {_cell(_default(f.default))} | "
+                    f"{_cell(f.allowed) or 'any'} | {'yes' if f.sweepable else 'no'} | "
+                    f"{_cell(f.doc)} |")
+    return "\n".join(rows) + "\n"
+
+
+def _first_sentence(text: str) -> str:
+    """The leading comment of a scene file up to its first full stop at a line end."""
+    words = []
+    for line in text.splitlines():
+        if not line.startswith("#"):
+            break
+        words.append(line.lstrip("# ").strip())
+        if words[-1].endswith("."):
+            break
+    return " ".join(words)
+
+
+def bundled_scenes() -> str:
+    """Markdown: the bundled scenes, with their descriptions (the files' first comment)."""
+    from granlog import scenes
+
+    rows = ["| name | what it is |", "|---|---|"]
+    for name in scenes.names():
+        text = _first_sentence(scenes.path(name).read_text()) or scenes.describe(name)
+        rows.append(f"| `{name}` | {_cell(text)} |")
+    return "\n".join(rows) + "\n"
+
+
+GENERATORS = {
+    "api": api_reference,
+    "cli": cli_reference,
+    "scene-fields": scene_reference,
+    "bundled-scenes": bundled_scenes,
+}
+
+
+def fill(markdown: str) -> str:
+    """Replace every marker line by its generated Markdown."""
+    lines = markdown.split("\n")
+    for k, line in enumerate(lines):
+        stripped = line.strip()
+        for key, gen in GENERATORS.items():
+            if stripped == f"<!-- granlog:{key} -->":
+                lines[k] = gen()
+    return "\n".join(lines)
+
+
+def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
+    """MkDocs event: fill the markers of a page."""
+    return fill(markdown) if "<!-- granlog:" in markdown else markdown
