@@ -10,11 +10,13 @@ from .engine import run_scene
 from .errors import SceneError
 from .scene import Scene
 from .sweep.api import run_sweep
+from .sweep.execute import check_workers
 
 __all__ = ["run"]
 
 
-def run(scene: Scene, client: Any = None, progress: bool | None = None) -> xr.Dataset:
+def run(scene: Scene, client: Any = None, progress: bool | None = None, *,
+        workers: int | None = None) -> xr.Dataset:
     """Run a scene and return its labelled Dataset.
 
     Parameters
@@ -25,6 +27,11 @@ def run(scene: Scene, client: Any = None, progress: bool | None = None) -> xr.Da
         Run the seeds (and sweep members) as tasks on this cluster.
     progress : bool, optional
         Show progress (default: when standard error is a terminal or in a notebook).
+    workers : int, optional
+        Run the seeds (and sweep members) as tasks on a new ``LocalCluster`` of this many
+        worker processes, closed at the end (a script doing so needs the
+        ``if __name__ == "__main__":`` guard). Default: in this process (a sweep on
+        threads). The results are bitwise the same either way.
 
     Returns
     -------
@@ -41,6 +48,7 @@ def run(scene: Scene, client: Any = None, progress: bool | None = None) -> xr.Da
     if not isinstance(scene, Scene):
         raise SceneError(f"run() needs a granlog.Scene, got {type(scene).__name__}; make "
                          "one with granlog.Scene(...) or granlog.Scene.from_toml(path)")
-    if scene.sweep or client is not None:
-        return run_sweep(scene, client=client, progress=progress)
+    check_workers(workers)
+    if scene.sweep or client is not None or workers is not None:
+        return run_sweep(scene, client=client, progress=progress, workers=workers)
     return run_scene(scene, progress=progress)

@@ -232,7 +232,7 @@ def test_sigkill_midway_then_resume_is_identical(tmp_path):
     assert 0 < len(before) < n_tasks, "the sweep was not caught midway"
     assert not out.exists()
 
-    rep = sweep_to_archive(s, out, resume=True, scheduler="threads", n_workers=2,
+    rep = sweep_to_archive(s, out, resume=True, scheduler="threads", workers=2,
                            progress=False, keep_parts=True)
     # nothing lost, nothing computed twice
     assert rep.n_from_store == len(before)
@@ -242,7 +242,7 @@ def test_sigkill_midway_then_resume_is_identical(tmp_path):
     assert not list(parts.glob(".*.tmp"))
 
     ref = tmp_path / "ref.nc"
-    sweep_to_archive(s, ref, scheduler="threads", n_workers=2, progress=False)
+    sweep_to_archive(s, ref, scheduler="threads", workers=2, progress=False)
     resumed, uninterrupted = granlog.open_archive(out), granlog.open_archive(ref)
     assert "resumed" in resumed.attrs["history"]
     _same(resumed, uninterrupted)
@@ -331,3 +331,60 @@ def test_task_failure_on_worker_processes_keeps_class_and_attributes():
         with pytest.raises(granlog.UnstableRunError) as info:
             granlog.run(Scene(**UNSTABLE), client=client, progress=False)
     _same_failure(info.value, ref)
+
+
+# ----------------------------------------------------------------------------- workers
+def test_workers_refused_before_any_work(tmp_path, capsys):
+    from granlog.cli import main
+
+    s = Scene(**SMALL)
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(ExecutionError, match=r"workers = .* allowed an integer >= 1"):
+            granlog.run(s, workers=bad, progress=False)
+    with pytest.raises(ExecutionError, match="give only workers"):
+        run_sweep(s, scheduler="threads", workers=2, n_workers=2, progress=False)
+    s.to_toml(tmp_path / "s.toml")
+    out = tmp_path / "s.nc"
+    assert main(["run", str(tmp_path / "s.toml"), "-o", str(out), "--workers", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "workers = 0" in err
+    assert not out.exists() and not store_path(out).exists()
+
+
+def test_n_workers_is_a_deprecated_alias_of_workers():
+    s = Scene(**SMALL, sweep={"gamma": [0.8, 1.5]})
+    ref = run_sweep(s, scheduler="threads", workers=2, progress=False)
+    with pytest.warns(DeprecationWarning, match="n_workers= is deprecated: use workers="):
+        old = run_sweep(s, scheduler="threads", n_workers=2, progress=False)
+    _same(old, ref)
+
+
+@pytest.mark.distributed
+@requires_distributed
+def test_explicit_workers_start_a_local_cluster_with_the_same_bits(monkeypatch, tmp_path):
+    import distributed
+
+    from granlog.cli import main
+
+    started = []
+
+    class Spy(distributed.LocalCluster):
+        def __init__(self, *args, **kwargs):
+            started.append(kwargs.get("n_workers"))
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(distributed, "LocalCluster", Spy)
+    plain = Scene(L=64, seeds=4, t_max=1000.0, n_times=10, profiles=True)
+    default = granlog.run(plain, progress=False)  # in-process: no cluster
+    assert started == []
+    par = granlog.run(plain, workers=2, progress=False)
+    assert started == [2]
+    _same(par, default)
+    # the command line: --workers N runs the tasks on a LocalCluster, same archive
+    plain.to_toml(tmp_path / "p.toml")
+    assert main(["run", str(tmp_path / "p.toml"), "-o", str(tmp_path / "w.nc"),
+                 "--workers", "1", "--no-progress"]) == 0
+    assert started == [2, 1]
+    got = granlog.open_archive(tmp_path / "w.nc")
+    for name in default.data_vars:
+        np.testing.assert_array_equal(got[name].values, default[name].values, err_msg=name)

@@ -24,6 +24,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="run the tasks on this dask.distributed scheduler (tcp://host:port "
                         "or a scheduler file .json), or 'local' for a LocalCluster")
+    p.add_argument("--workers", metavar="N", type=int, default=None,
+                   help="run the tasks on a new LocalCluster of N worker processes "
+                        "(default: in this process, on threads; with --scheduler "
+                        "threads|processes: their number)")
     p.add_argument("--resume", action="store_true",
                    help="sweeps: keep what OUTPUT's task store already holds, run the rest")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -105,9 +109,10 @@ def main(args: argparse.Namespace) -> int:
         scene = Scene.from_dict(fields, label=f"{args.scene} with --set")
     t0 = time.perf_counter()
     progress = False if args.no_progress else None
-    if scene.sweep or args.scheduler or args.resume:
+    if scene.sweep or args.scheduler or args.resume or args.workers is not None:
         return _run_sweep_to_archive(scene, args.output, scheduler=args.scheduler,
-                                     resume=args.resume, progress=progress)
+                                     resume=args.resume, progress=progress,
+                                     workers=args.workers)
     ds = run(scene, progress=progress)
     to_netcdf(ds, args.output, inputs=inputs)
     print(f"wrote {args.output}: {ds.sizes['seed']} seed(s), {ds.sizes['time']} output times, "
@@ -116,7 +121,8 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _run_sweep_to_archive(scene: Any, output: str, *, scheduler: str | None = None,
-                          resume: bool = False, progress: bool | None = None) -> int:
+                          resume: bool = False, progress: bool | None = None,
+                          workers: int | None = None) -> int:
     """Run a sweep (or a scene on a scheduler) into ``output``; print a summary.
 
     Returns 0 when every member succeeded, 1 when some member failed (listed on stderr).
@@ -130,7 +136,7 @@ def _run_sweep_to_archive(scene: Any, output: str, *, scheduler: str | None = No
 
     try:
         rep = sweep_to_archive(scene, output, scheduler=scheduler, resume=resume,
-                               progress=progress)
+                               progress=progress, workers=workers)
     except SolverError as exc:  # same class and details, with where the work is kept
         raise type(exc)(f"{exc}; finished tasks are kept in {output}.parts: fix the scene "
                         "or rerun with --resume", **exc.detail_dict()) from None

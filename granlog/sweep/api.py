@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +28,7 @@ from ..outputs import check_output
 from ..progress import status as progress_status
 from ..scene import Scene
 from .combine import WRITE_CACHE, combine, netcdf_chunk_cache
-from .execute import TaskRecord, dask_client, execute
+from .execute import TaskRecord, check_workers, dask_client, execute
 from .plan import SweepPlan, Task, plan_sweep
 from .store import (
     DETAILS_ATTR,
@@ -40,7 +41,7 @@ from .store import (
     store_path,
 )
 
-__all__ = ["run_sweep", "sweep_to_archive", "SweepReport"]
+__all__ = ["run_sweep", "sweep_to_archive", "SweepReport", "resolve_workers"]
 
 
 @dataclass
@@ -106,9 +107,29 @@ def _raise_plain_failure(plan: SweepPlan, records: Mapping[str, TaskRecord]) -> 
     raise bad[0].exception()
 
 
+def resolve_workers(workers: int | None, n_workers: int | None) -> int | None:
+    """``workers``, or the deprecated ``n_workers`` of 0.1 (with a DeprecationWarning).
+
+    Raises
+    ------
+    ExecutionError
+        When both are given, or the value is not an integer >= 1.
+    """
+    if n_workers is not None:
+        if workers is not None:
+            raise ExecutionError(f"workers = {workers!r} and n_workers = {n_workers!r}: give "
+                                 "only workers (n_workers is its deprecated name)")
+        warnings.warn("n_workers= is deprecated: use workers=", DeprecationWarning,
+                      stacklevel=3)
+        workers = n_workers
+    check_workers(workers)
+    return workers
+
+
 def run_sweep(scene: Scene, client: Any = None, progress: bool | None = None, *,
-              scheduler: str | None = None, n_workers: int | None = None,
-              seeds_per_task: int | None = None) -> xr.Dataset:
+              scheduler: str | None = None, workers: int | None = None,
+              seeds_per_task: int | None = None, n_workers: int | None = None
+              ) -> xr.Dataset:
     """Run every member of a sweep (or the seeds of one scene) as Dask tasks.
 
     Parameters
@@ -120,13 +141,18 @@ def run_sweep(scene: Scene, client: Any = None, progress: bool | None = None, *,
     progress : bool, optional
         Progress bar over tasks (default: when stderr is a terminal).
     scheduler : str, optional
-        Without ``client``: a scheduler address, "local" (default: the active client
-        or a new LocalCluster), or a Dask local scheduler ("threads", "synchronous",
-        "processes").
-    n_workers : int, optional
-        Workers of a new LocalCluster (default: one per core).
+        Without ``client``: a scheduler address, "local" (the active client or a new
+        LocalCluster), or a Dask local scheduler ("threads", "synchronous",
+        "processes"). Default: Dask's threaded scheduler in this process (no cluster),
+        or a LocalCluster when ``workers`` is given.
+    workers : int, optional
+        Worker processes of a new LocalCluster: giving it without ``scheduler`` starts
+        one (``scheduler="local"`` without it: one per core). With a local scheduler,
+        its number of threads or processes. Results do not depend on it.
     seeds_per_task : int, optional
         Seeds per task (results do not depend on it).
+    n_workers : int, optional
+        Deprecated name of ``workers`` (0.1).
 
     Returns
     -------
@@ -135,12 +161,13 @@ def run_sweep(scene: Scene, client: Any = None, progress: bool | None = None, *,
         swept fields; without a sweep, the Dataset of :func:`granlog.run` (a failure
         raises as it does there).
     """
+    workers = resolve_workers(workers, n_workers)
     plan = plan_sweep(scene, seeds_per_task=seeds_per_task)
     records: dict[str, TaskRecord] = {}
     parts: dict[str, xr.Dataset] = {}
     t0 = time.perf_counter()
-    with dask_client(client, scheduler, n_workers) as runner:
-        for rec, ds in execute(plan.tasks, runner, progress=progress, n_workers=n_workers):
+    with dask_client(client, scheduler, workers) as runner:
+        for rec, ds in execute(plan.tasks, runner, progress=progress, workers=workers):
             records[rec.name] = rec
             if ds is not None:
                 parts[rec.name] = ds
@@ -172,8 +199,9 @@ def _read_stored_record(plan: SweepPlan, task: Task, store: TaskStore) -> TaskRe
 
 def sweep_to_archive(scene: Scene, output: str | os.PathLike[str], *, client: Any = None,
                      scheduler: str | None = None, resume: bool = False,
-                     progress: bool | None = None, n_workers: int | None = None,
-                     seeds_per_task: int | None = None, keep_parts: bool = False) -> SweepReport:
+                     progress: bool | None = None, workers: int | None = None,
+                     seeds_per_task: int | None = None, keep_parts: bool = False,
+                     n_workers: int | None = None) -> SweepReport:
     """Run a sweep into the archive ``output``, streaming tasks to a task store.
 
     Each finished task is written to ``OUTPUT.parts/`` as it completes (by the task
@@ -185,7 +213,7 @@ def sweep_to_archive(scene: Scene, output: str | os.PathLike[str], *, client: An
     ----------
     scene : Scene
     output : str or Path
-    client, scheduler, n_workers, progress, seeds_per_task
+    client, scheduler, workers, progress, seeds_per_task, n_workers
         As in :func:`run_sweep`.
     resume : bool
         Keep the tasks the store already holds and compute the rest. Without it an
@@ -202,6 +230,7 @@ def sweep_to_archive(scene: Scene, output: str | os.PathLike[str], *, client: An
     ExecutionError
         The store belongs to another scene, is in use, or exists without ``resume``.
     """
+    workers = resolve_workers(workers, n_workers)
     output = Path(output)
     check_output(output, inputs=[scene.start_from], what="archive")
     store = TaskStore(store_path(output))
@@ -228,7 +257,7 @@ def sweep_to_archive(scene: Scene, output: str | os.PathLike[str], *, client: An
     created = not store.path.exists()
     try:
         return _sweep_with_store(scene, output, store, t0, client=client, scheduler=scheduler,
-                                 resume=resume, progress=progress, n_workers=n_workers,
+                                 resume=resume, progress=progress, workers=workers,
                                  seeds_per_task=seeds_per_task, keep_parts=keep_parts)
     except ExecutionError:
         # nothing was computed (e.g. the scheduler was unreachable): leave nothing behind
@@ -239,7 +268,7 @@ def sweep_to_archive(scene: Scene, output: str | os.PathLike[str], *, client: An
 
 def _sweep_with_store(scene: Scene, output: Path, store: TaskStore, t0: float, *,
                       client: Any, scheduler: str | None, resume: bool,
-                      progress: bool | None, n_workers: int | None,
+                      progress: bool | None, workers: int | None,
                       seeds_per_task: int | None, keep_parts: bool) -> SweepReport:
     with store.locked():
         if store.exists() and not store.holds_tasks():
@@ -283,9 +312,9 @@ def _sweep_with_store(scene: Scene, output: Path, store: TaskStore, t0: float, *
         n_stored_before = len(records)
         todo = [t for t in plan.tasks if t.name not in records]
         if todo:
-            with dask_client(client, scheduler, n_workers) as runner:
+            with dask_client(client, scheduler, workers) as runner:
                 for rec, _ in execute(todo, runner, store=store.path, progress=progress,
-                                      n_done=n_stored_before, n_workers=n_workers):
+                                      n_done=n_stored_before, workers=workers):
                     records[rec.name] = rec
         parts = {n: store.part(n) for n, r in records.items() if r.stored and r.ok}
         unstored = sorted(n for n, r in records.items() if not r.stored)

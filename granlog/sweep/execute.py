@@ -45,7 +45,8 @@ from .plan import Task
 from .store import DETAILS_ATTR, ERROR_ATTR, REASON_ATTR, SECONDS_ATTR, STATUS_ATTR
 
 __all__ = ["Task", "TaskRecord", "run_task", "execute", "dask_client", "LOCAL_SCHEDULERS",
-           "MODEL_FAILURES", "default_workers", "check_scheduler", "CONNECT_TIMEOUT"]
+           "MODEL_FAILURES", "default_workers", "check_scheduler", "check_workers",
+           "CONNECT_TIMEOUT"]
 
 log = logging.getLogger("granlog.sweep")
 
@@ -226,6 +227,21 @@ def check_scheduler(scheduler: str | None) -> None:
             "'threads' (in-process), an address tcp://host:port, or a scheduler file (.json)")
 
 
+def check_workers(workers: Any) -> None:
+    """Refuse, before any work, a ``workers`` value that is not a count >= 1 (or None).
+
+    Raises
+    ------
+    ExecutionError
+        Naming the value and the allowed range.
+    """
+    if workers is None:
+        return
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ExecutionError(f"workers = {workers!r} is not a number of workers: allowed "
+                             "an integer >= 1 (or None: in-process threads, no cluster)")
+
+
 @contextmanager
 def _sigint_ignored() -> Iterator[None]:
     """Start child processes with Ctrl-C ignored (only the driver handles it).
@@ -258,7 +274,7 @@ def _quiet_distributed() -> Iterator[None]:
 
 @contextmanager
 def dask_client(client: Any = None, scheduler: str | None = None,
-                n_workers: int | None = None) -> Iterator[Any]:
+                workers: int | None = None) -> Iterator[Any]:
     """Yield a ``distributed.Client`` or the name of a Dask local scheduler.
 
     - ``client`` given: used as is (not closed).
@@ -266,9 +282,11 @@ def dask_client(client: Any = None, scheduler: str | None = None,
     - ``scheduler`` an address ("tcp://host:8786", or a scheduler file path ending in
       ``.json``): connect to that existing cluster (the cluster is not closed); give up
       after :data:`CONNECT_TIMEOUT` seconds with an :class:`ExecutionError`.
-    - ``scheduler = "local"``, or ``n_workers`` given: a new ``LocalCluster`` of
-      ``n_workers`` processes (default: one per core) with one thread each, closed at the
-      end (the client already active in this process, if any, is used instead).
+    - ``scheduler = "local"``, or ``workers`` given (without a scheduler): a new
+      ``LocalCluster`` of ``workers`` processes (default: one per core) with one thread
+      each, closed at the end (the client already active in this process, if any, is
+      used instead). With a local scheduler, ``workers`` is its number of threads or
+      processes.
     - otherwise (``None``): Dask's threaded scheduler in this process. The kernels release
       the GIL, so a small sweep pays for no cluster and needs no ``__main__`` guard.
     """
@@ -276,7 +294,8 @@ def dask_client(client: Any = None, scheduler: str | None = None,
         yield client
         return
     check_scheduler(scheduler)
-    if scheduler in LOCAL_SCHEDULERS or (scheduler is None and n_workers is None):
+    check_workers(workers)
+    if scheduler in LOCAL_SCHEDULERS or (scheduler is None and workers is None):
         yield "synchronous" if scheduler == "sync" else (scheduler or "threads")
         return
     if not _distributed_available():
@@ -310,7 +329,7 @@ def dask_client(client: Any = None, scheduler: str | None = None,
         return
     except ValueError:
         pass
-    n = n_workers or default_workers()
+    n = workers or default_workers()
     with _sigint_ignored():
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=":0", silence_logs=logging.CRITICAL)
@@ -328,7 +347,7 @@ def dask_client(client: Any = None, scheduler: str | None = None,
 # ---------------------------------------------------------------------- execution
 def execute(tasks: Sequence[Task], runner: Any, *, store: str | os.PathLike[str] | None = None,
             progress: bool | None = None, n_done: int = 0,
-            n_workers: int | None = None) -> Iterator[Outcome]:
+            workers: int | None = None) -> Iterator[Outcome]:
     """Run ``tasks`` and yield ``(record, dataset or None)`` as each finishes.
 
     Parameters
@@ -342,7 +361,7 @@ def execute(tasks: Sequence[Task], runner: Any, *, store: str | os.PathLike[str]
         Progress bar over tasks (None: when stderr is a terminal).
     n_done : int
         Tasks already finished before (the bar starts there).
-    n_workers : int, optional
+    workers : int, optional
         Threads/processes of a local scheduler.
     """
     store = None if store is None else str(store)
@@ -350,7 +369,7 @@ def execute(tasks: Sequence[Task], runner: Any, *, store: str | os.PathLike[str]
     failed = 0
     try:
         stream = (_execute_distributed(tasks, runner, store) if not isinstance(runner, str)
-                  else _execute_local(tasks, runner, store, bar, n_workers))
+                  else _execute_local(tasks, runner, store, bar, workers))
         for rec, ds in stream:
             failed += not rec.ok
             if bar is not None:
@@ -399,7 +418,7 @@ def _execute_distributed(tasks: Sequence[Task], client: Any,
 
 
 def _execute_local(tasks: Sequence[Task], scheduler: str, store: str | None, bar: Bar | None,
-                   n_workers: int | None) -> Iterator[Outcome]:
+                   workers: int | None) -> Iterator[Outcome]:
     import dask
     from dask.callbacks import Callback
 
@@ -417,7 +436,7 @@ def _execute_local(tasks: Sequence[Task], scheduler: str, store: str | None, bar
         if bar is not None and key in keys:
             bar.update(1)
 
-    kw = {} if scheduler == "synchronous" or n_workers is None else {"num_workers": n_workers}
+    kw = {} if scheduler == "synchronous" or workers is None else {"num_workers": workers}
     ctx = Callback(posttask=posttask) if bar is not None else nullcontext()
     with ctx:
         results = dask.compute(*lazy, scheduler=scheduler, **kw)
