@@ -53,6 +53,7 @@ __all__ = [
     "plot_run",
     "plot_compare",
     "plot_compare_profiles",
+    "plot_calibration",
 ]
 
 #: A path a figure can be written to (None: do not write).
@@ -572,3 +573,46 @@ def plot_compare_profiles(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None
     fig.suptitle(f"Profile laws, {setting}, seed {int(ds['seed'][seed])}"
                  if "seed" in ds.dims else f"Profile laws, {setting}", fontsize=11)
     return save(fig, path, dpi=110)
+
+
+def plot_calibration(cal: xr.Dataset, path: PathLike | None = None) -> Figure:
+    """A calibration (:func:`granlog.calibrate`): the data and the calibrated model on a
+    log time axis, and the residuals (data - best fit, in units of sigma when given).
+
+    Parameters
+    ----------
+    cal : xarray.Dataset
+        A calibration result (or its archive reopened).
+    path : str or Path, optional
+        Write the figure there (PNG).
+    """
+    t = cal["time"].values
+    pos = t > 0
+    fig = figure(figsize=(6.0, 5.0))
+    ax, rax = fig.subplots(2, 1, sharex=True, height_ratios=(3, 1))
+    y = cal["data"].values
+    if "sigma" in cal:
+        ax.errorbar(t[pos], y[pos], yerr=cal["sigma"].values[pos], fmt="o", ms=3,
+                    mfc="none", color="k", lw=0.6, label="data")
+    else:
+        ax.plot(t[pos], y[pos], "o", ms=3, mfc="none", color="k", label="data")
+    values = ", ".join(f"{p} = {v:.5g}" for p, v in zip(cal["param"].values,
+                                                        cal["value"].values, strict=True))
+    ok = bool(cal["success"])
+    best = cal["best_fit"].values
+    if np.all(np.isfinite(best)):
+        ax.plot(t[pos], best[pos], "-", color="C3" if ok else "C1", lw=1.2,
+                label=f"model ({cal.attrs.get('solver')}): {values}")
+        res = cal["residual"].values / (cal["sigma"].values if "sigma" in cal else 1.0)
+        rax.plot(t[pos], res[pos], "o", ms=2.5, color="C3" if ok else "C1")
+    if not ok:
+        ax.text(0.02, 0.04, f"not a success: {cal['message'].item()}"[:160],
+                transform=ax.transAxes, fontsize=6.5, color="C1", wrap=True)
+    rax.axhline(0.0, color="0.5", lw=0.5)
+    ax.set_xscale("log")
+    ax.set_ylabel("density")
+    ax.legend(fontsize=6.5, loc="upper left")
+    rax.set_xlabel("observed time")
+    rax.set_ylabel("residual / sigma" if "sigma" in cal else "residual")
+    ax.set_title(f"calibration of {', '.join(map(str, cal['param'].values))}", fontsize=10)
+    return save(fig, path)
