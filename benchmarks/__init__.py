@@ -24,6 +24,7 @@ BENCHMARKS = {
     "sweep": ".scaling",
     "startup": ".startup",
     "fits": ".fits",
+    "calibration": ".calibration",
 }
 
 

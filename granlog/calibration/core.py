@@ -39,6 +39,9 @@ MAX_NFEV_PER_PARAMETER = 60
 FD_STEP = {"ode": 1e-4, "meanfield": 1e-5, "asymptotic": 1e-5, "map": 1e-2}
 
 
+#: With sigma given, a fit whose chi-square has a p-value below this is called poor in
+#: the message (success is about convergence and identification, not about the model).
+POOR_FIT_P = 1e-6
 #: A start on a finite bound is moved inside by this part of the range (the map's D
 #: starts at its stability bound in most scenes: D = 1 at gamma <= e).
 START_MARGIN = 0.02
@@ -251,6 +254,18 @@ def calibrate(data: xr.DataArray | xr.Dataset, scene: Scene,
         out["message"] = out["message"].copy(data=np.array(
             "not identified (structure of the model): " + "; ".join(req.structural)
             + "; " + str(out["message"].item()), dtype=object))
+    if req.sigma is not None and best is not None:
+        from scipy.stats import chi2
+
+        dof = req.time.size - nvary
+        p_value = float(chi2.sf(float(out["chisqr"]), dof)) if dof > 0 else 1.0
+        if p_value < POOR_FIT_P:
+            note = (f"; a poor fit for the given sigma: redchi = {float(out['redchi']):.3g} "
+                    f"(chi-square p = {p_value:.2g}): a local minimum (with origin = 'gap' "
+                    "the model jumps where the origin moves to another transient) or a model "
+                    "that does not describe the data")
+            out["message"] = out["message"].copy(
+                data=np.array(str(out["message"].item()) + note, dtype=object))
     if curve.rejected and best is not None:
         note = (f"; {curve.rejected} trial(s) rejected (the model failed there, e.g. the map "
                 "above its stability bound)")
