@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numba as nb
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
 
 __all__ = ["EXPONENTIAL", "FERMI", "LAW_CODES", "interface_gap"]
 
@@ -14,7 +20,7 @@ LAW_CODES = {"exponential": EXPONENTIAL, "fermi": FERMI}
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def interface_gap(y, threshold):  # type: ignore[no-untyped-def]
+def interface_gap(y: NDArray[np.float64], threshold: float) -> tuple[int, float]:
     """Interface b (top-most site with y > threshold, 1-based; 0 if none) and its gap.
 
     The gap is the density jump y(b) - y(b + 1) at the interface (y(L + 1) = 0, the

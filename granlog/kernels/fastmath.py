@@ -28,12 +28,17 @@ and underflow to 0 below -745.13 and overflow to inf above 709.78.
 from __future__ import annotations
 
 import platform
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Concatenate, ParamSpec, cast
 
 import numba as nb
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+if TYPE_CHECKING:
+    from numba.core.extending import _Intrinsic
 
 __all__ = [
     "EXP_NEG_MIN",
@@ -51,9 +56,24 @@ __all__ = [
 
 # ---------------------------------------------------------------- LLVM intrinsics
 
+_P = ParamSpec("_P")
+#: What an ``@intrinsic`` definition returns: (signature, codegen), or None to decline.
+_Typed = tuple[Any, Callable[[Any, Any, Any, Any], Any]] | None
+
+
+def _called_as(fn: _Intrinsic[Callable[Concatenate[Any, _P], _Typed]]) -> Callable[_P, Any]:
+    """The intrinsic ``fn`` itself, typed as jitted code calls it (without ``typingctx``).
+
+    numba's stubs type an intrinsic with the parameters of its definition, the typing
+    context first; a static type only: at run time this returns ``fn`` unchanged.
+    """
+    return cast("Callable[_P, Any]", fn)
+
+
+@_called_as
 
 @intrinsic
-def fma(typingctx, a, b, c):
+def fma(typingctx: Any, a: Any, b: Any, c: Any) -> _Typed:
     """Fused multiply-add ``a * b + c`` with one rounding (``llvm.fma.f64``).
 
     Vectorises to ``vfmadd`` on AVX2 / AVX-512 machines; on a machine without FMA
@@ -63,7 +83,7 @@ def fma(typingctx, a, b, c):
         return None
     sig = types.float64(types.float64, types.float64, types.float64)
 
-    def codegen(context, builder, signature, args):
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         args = [context.cast(builder, v, t, types.float64)
                 for v, t in zip(args, signature.args, strict=True)]
         d = ir.DoubleType()
@@ -73,28 +93,30 @@ def fma(typingctx, a, b, c):
     return sig, codegen
 
 
+@_called_as
 @intrinsic
-def float_bits(typingctx, x):
+def float_bits(typingctx: Any, x: Any) -> _Typed:
     """The IEEE-754 bits of a float64 as an int64 (an LLVM ``bitcast``, no memory)."""
     if not isinstance(x, types.Float):
         return None
     sig = types.int64(types.float64)
 
-    def codegen(context, builder, signature, args):
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         v = context.cast(builder, args[0], signature.args[0], types.float64)
         return builder.bitcast(v, ir.IntType(64))
 
     return sig, codegen
 
 
+@_called_as
 @intrinsic
-def bits_float(typingctx, i):
+def bits_float(typingctx: Any, i: Any) -> _Typed:
     """The float64 whose IEEE-754 bits are the int64 ``i`` (an LLVM ``bitcast``)."""
     if not isinstance(i, types.Integer):
         return None
     sig = types.float64(types.int64)
 
-    def codegen(context, builder, signature, args):
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         v = context.cast(builder, args[0], signature.args[0], types.int64)
         return builder.bitcast(v, ir.DoubleType())
 
@@ -134,7 +156,7 @@ _jit = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
 @_jit
-def _reduced(x):
+def _reduced(x: float) -> tuple[float, float]:
     """(kd, exp(r) - 1) for the reduced argument r of x (steps 1-3 above).
 
     q is evaluated by a second-order Horner scheme (even and odd powers in two
@@ -158,7 +180,7 @@ def _reduced(x):
 
 
 @_jit
-def exp(x):
+def exp(x: float) -> float:
     """``exp(x)`` for any float64, branch-free and vectorisable; within 1 ulp of libm.
 
     Parameters
@@ -186,7 +208,7 @@ def exp(x):
 
 
 @_jit
-def exp_nonpositive(x):
+def exp_nonpositive(x: float) -> float:
     """``exp(x)`` for the arguments of the mobility in Eq. (10), x <= 0; within 1 ulp.
 
     Parameters
@@ -214,8 +236,9 @@ def exp_nonpositive(x):
     return fma(em1, s, s) * _TWO_M512
 
 
+@_called_as
 @intrinsic
-def prefer_wide_vectors(typingctx):
+def prefer_wide_vectors(typingctx: Any) -> _Typed:
     """Ask LLVM to vectorise the calling function with the widest vectors (512 bit).
 
     LLVM's tuning for recent Intel cores prefers 256-bit vectors (a guard against the
@@ -227,7 +250,7 @@ def prefer_wide_vectors(typingctx):
     """
     sig = types.none()
 
-    def codegen(context, builder, signature, args):
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         attrs = builder.function.attributes
         if isinstance(attrs, set) and PREFER_VECTOR_WIDTH:
             # llvmlite only whitelists keyword attributes; a string attribute is written
@@ -246,12 +269,13 @@ FTZ_DAZ = 0x8040
 _X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686", "x86")
 
 
+@_called_as
 @intrinsic
-def get_mxcsr(typingctx):
+def get_mxcsr(typingctx: Any) -> _Typed:
     """The SSE control/status register of the calling thread (0 off x86)."""
     sig = types.uint32()
 
-    def codegen(context, builder, signature, args):
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         i32 = ir.IntType(32)
         if not _X86:
             return ir.Constant(i32, 0)
@@ -264,8 +288,9 @@ def get_mxcsr(typingctx):
     return sig, codegen
 
 
+@_called_as
 @intrinsic
-def set_mxcsr(typingctx, value):
+def set_mxcsr(typingctx: Any, value: Any) -> _Typed:
     """Load ``value`` into the SSE control/status register of the calling thread.
 
     With ``old | FTZ_DAZ`` the arithmetic that follows flushes denormals to 0: on x86
@@ -277,7 +302,7 @@ def set_mxcsr(typingctx, value):
         return None
     sig = types.none(value)
 
-    def codegen(context, builder, signature, args):
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         if _X86:
             i32 = ir.IntType(32)
             v = context.cast(builder, args[0], signature.args[0], types.uint32)

@@ -75,8 +75,9 @@ from __future__ import annotations
 import math
 import os
 import threading
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeAlias
 
 import numba as nb
 import numpy as np
@@ -91,6 +92,14 @@ from .fastmath import (
     prefer_wide_vectors,
     set_mxcsr,
 )
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+    F64 = NDArray[np.float64]
+    I64 = NDArray[np.int64]
+    #: A schedule as :func:`prepare_schedule` takes it.
+    ScheduleLike: TypeAlias = "KernelSchedule | tuple[ArrayLike, ArrayLike, ArrayLike]"
 
 __all__ = [
     "EXPONENTIAL",
@@ -144,7 +153,7 @@ _pjit = nb.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 
 
 @_ijit
-def _face_exponential(r, below, neg_inv_gamma):
+def _face_exponential(r: float, below: float, neg_inv_gamma: float) -> float:
     """Guarded F = r exp(-(r / s) / gamma), s = 1 - below (Eq. (5) mobility)."""
     s = 1.0 - below
     q = r / s
@@ -153,7 +162,7 @@ def _face_exponential(r, below, neg_inv_gamma):
 
 
 @_ijit
-def _face_fermi(r, below, inv_gamma):
+def _face_fermi(r: float, below: float, inv_gamma: float) -> float:
     """Guarded F = r / (1 + exp((r / s - 1) / gamma)), s = 1 - below (Fermi mobility)."""
     s = 1.0 - below
     y = (r / s - 1.0) * inv_gamma
@@ -166,7 +175,7 @@ def _face_fermi(r, below, inv_gamma):
 
 
 @_ijit
-def _in_range(v):
+def _in_range(v: float) -> bool:
     return (v >= _LO) & (v <= _HI)
 
 
@@ -174,7 +183,7 @@ def _in_range(v):
 
 
 @_ijit
-def _lower_top(buf, top):
+def _lower_top(buf: F64, top: int) -> int:
     """Move ``top`` down past the sites of ``buf`` that are +0.0 exactly (bits all 0).
 
     -0.0, denormals, negative values and NaN count as occupied: only a +0.0 site under
@@ -186,7 +195,8 @@ def _lower_top(buf, top):
 
 
 @_jit
-def _steps_exponential(buf, top, nsteps, D, neg_inv_gamma, check_range, track):
+def _steps_exponential(buf: F64, top: int, nsteps: int, D: float, neg_inv_gamma: float,
+                       check_range: bool, track: bool) -> tuple[int, int]:
     """``nsteps`` fused steps on ``buf = [1, rho(1..L), 0]`` up to site ``top``.
 
     ``buf[top + 1:]`` must be +0.0 (and the wall): faces 0..top are updated, the last
@@ -221,7 +231,8 @@ def _steps_exponential(buf, top, nsteps, D, neg_inv_gamma, check_range, track):
 
 
 @_jit
-def _steps_fermi(buf, top, nsteps, D, inv_gamma, check_range, track):
+def _steps_fermi(buf: F64, top: int, nsteps: int, D: float, inv_gamma: float,
+                 check_range: bool, track: bool) -> tuple[int, int]:
     """As :func:`_steps_exponential`, Fermi mobility."""
     prefer_wide_vectors()
     for k in range(nsteps):
@@ -250,14 +261,15 @@ def _steps_fermi(buf, top, nsteps, D, inv_gamma, check_range, track):
 
 
 @_jit
-def _steps(buf, top, nsteps, D, inv_gamma, law, check_range, track):
+def _steps(buf: F64, top: int, nsteps: int, D: float, inv_gamma: float, law: int,
+           check_range: bool, track: bool) -> tuple[int, int]:
     if law == EXPONENTIAL:
         return _steps_exponential(buf, top, nsteps, D, -inv_gamma, check_range, track)
     return _steps_fermi(buf, top, nsteps, D, inv_gamma, check_range, track)
 
 
 @_jit
-def _top_site(rho, hi):
+def _top_site(rho: F64, hi: int) -> int:
     """z of the top-most of the sites ``rho[0..hi-1]`` that is not +0.0 (0 if none)."""
     for i in range(hi - 1, -1, -1):
         if float_bits(rho[i]) != 0:
@@ -266,14 +278,14 @@ def _top_site(rho, hi):
 
 
 @_jit
-def _start_top(rho, track):
+def _start_top(rho: F64, track: bool) -> int:
     """The top the steps start from: the top-most site not +0.0, or L (full column)."""
     L = rho.shape[0]
     return _top_site(rho, L) if track else L
 
 
 @_jit
-def occupied_height(rho, out):
+def occupied_height(rho: F64, out: I64) -> None:
     """Occupied height of each seed: ``out[j]`` = z of the top-most site with rho != +0.0.
 
     Parameters
@@ -289,7 +301,7 @@ def occupied_height(rho, out):
 
 
 @_jit
-def _fill_walled(buf, rho):
+def _fill_walled(buf: F64, rho: F64) -> None:
     """Fill ``buf[L + 2]`` with ``[1, rho(1), ..., rho(L), 0]``: the walls as sites."""
     L = rho.shape[0]
     buf[0] = 1.0
@@ -299,7 +311,7 @@ def _fill_walled(buf, rho):
 
 
 @_jit
-def _unwall(buf, rho):
+def _unwall(buf: F64, rho: F64) -> None:
     """Copy the sites of ``buf`` back into ``rho``."""
     for i in range(rho.shape[0]):
         rho[i] = buf[i + 1]
@@ -309,7 +321,7 @@ def _unwall(buf, rho):
 
 
 @_jit
-def flux_pass(rho, F, inv_gamma, law):
+def flux_pass(rho: F64, F: F64, inv_gamma: float, law: int) -> None:
     """Face fluxes ``F[0..L]`` of one profile for Eq. (10) (``F[0] = F[L] = 0``, the walls).
 
     Parameters
@@ -338,7 +350,7 @@ def flux_pass(rho, F, inv_gamma, law):
 
 
 @_jit
-def update_pass(rho, F, D, count_bad):
+def update_pass(rho: F64, F: F64, D: float, count_bad: bool) -> int:
     """``rho += D (F[1:] - F[:-1])`` in place, the update of Eq. (10).
 
     Parameters
@@ -372,7 +384,7 @@ def update_pass(rho, F, D, count_bad):
 
 
 @_jit
-def step_once(rho, F, D, inv_gamma, law):
+def step_once(rho: F64, F: F64, D: float, inv_gamma: float, law: int) -> None:
     """One step of Eq. (10) on one profile, in place.
 
     Parameters
@@ -397,7 +409,7 @@ def step_once(rho, F, D, inv_gamma, law):
 
 
 @_jit
-def _first_bad_site(rho, hi):
+def _first_bad_site(rho: F64, hi: int) -> int:
     """First 0-based site among ``rho[0..hi-1]`` outside the range (or NaN), or -1."""
     for i in range(hi):
         r = rho[i]
@@ -410,7 +422,7 @@ def _first_bad_site(rho, hi):
 
 
 @_jit
-def _segment(sched_t, a):
+def _segment(sched_t: I64, a: int) -> int:
     """Segment in force at step ``a``: the number of breakpoints ``sched_t`` <= a."""
     lo = 0
     hi = sched_t.shape[0]
@@ -424,8 +436,9 @@ def _segment(sched_t, a):
 
 
 @_jit
-def _steps_scheduled(buf, top, nsteps, a, sched_t, sched_D, sched_ig, law, check_range,
-                     track):
+def _steps_scheduled(buf: F64, top: int, nsteps: int, a: int, sched_t: I64, sched_D: F64,
+                     sched_ig: F64, law: int, check_range: bool,
+                     track: bool) -> tuple[int, int]:
     """:func:`_steps` from absolute step ``a``, the parameters switching at breakpoints.
 
     The step from t to t + 1 uses ``sched_D[k]``, ``sched_ig[k]`` of the segment k in
@@ -450,8 +463,9 @@ def _steps_scheduled(buf, top, nsteps, a, sched_t, sched_D, sched_ig, law, check
 
 
 @_jit
-def _advance_rows(rho, lo, hi, nsteps, sched_t, sched_D, sched_ig, t0, law, check_range,
-                  status, bad_step, bad_site, flush, track):
+def _advance_rows(rho: F64, lo: int, hi: int, nsteps: int, sched_t: I64, sched_D: F64,
+                  sched_ig: F64, t0: I64, law: int, check_range: bool, status: I64,
+                  bad_step: I64, bad_site: I64, flush: bool, track: bool) -> None:
     """Advance seeds ``lo..hi-1`` of ``rho[n, L]`` in place (one thread, no GIL)."""
     L = rho.shape[1]
     mxcsr = get_mxcsr()
@@ -473,21 +487,23 @@ def _advance_rows(rho, lo, hi, nsteps, sched_t, sched_D, sched_ig, t0, law, chec
     set_mxcsr(mxcsr)
 
 
-_POOL = None
+_POOL: ThreadPoolExecutor | None = None
 _POOL_LOCK = threading.Lock()
 
 
-def _pool():
+def _pool() -> ThreadPoolExecutor:
     """The process-wide worker threads of :func:`advance` (created on first use)."""
     global _POOL
     with _POOL_LOCK:
         if _POOL is None:
-            _POOL = ThreadPoolExecutor(max_workers=max(1, nb.config.NUMBA_NUM_THREADS - 1),
+            # NUMBA_NUM_THREADS is set at import from the environment (unknown to mypy)
+            threads = nb.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+            _POOL = ThreadPoolExecutor(max_workers=max(1, threads - 1),
                                        thread_name_prefix="granlog-map")
         return _POOL
 
 
-def _forget_pool():
+def _forget_pool() -> None:
     # threads do not survive fork(): a child process starts its own pool
     global _POOL, _POOL_LOCK
     _POOL = None
@@ -498,7 +514,7 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_pool)
 
 
-def _in_blocks(kernel, rho, args):
+def _in_blocks(kernel: Callable[..., None], rho: F64, args: tuple[Any, ...]) -> None:
     """Run ``kernel(rho, lo, hi, *args)`` on ``numba.get_num_threads()`` blocks of seeds."""
     n = rho.shape[0]
     threads = max(1, min(nb.get_num_threads(), n))
@@ -516,7 +532,7 @@ def _in_blocks(kernel, rho, args):
             f.result()
 
 
-def _tracking(D):
+def _tracking(D: float) -> bool:
     """Track the top? :data:`TRACK_TOP`, and D finite (+0 + D * 0 is +0 for finite D only)."""
     return bool(TRACK_TOP) and math.isfinite(float(D))
 
@@ -530,7 +546,7 @@ class KernelSchedule(NamedTuple):
     track: bool  #: every D finite (top tracking allowed)
 
 
-def prepare_schedule(schedule):
+def prepare_schedule(schedule: ScheduleLike) -> KernelSchedule:
     """The kernels' form of ``(t (K,), gamma (K + 1,), D (K + 1,))``, checked once.
 
     Pass the result as ``schedule=`` to :func:`advance` and :func:`find_gap_origin`
@@ -551,7 +567,8 @@ def prepare_schedule(schedule):
 _NO_BREAKS = np.zeros(0, np.int64)
 
 
-def _schedule_args(n, D, gamma, schedule, t0):
+def _schedule_args(n: int, D: float, gamma: float, schedule: ScheduleLike | None,
+                   t0: ArrayLike | None) -> tuple[I64, F64, F64, I64, bool]:
     """Kernel arrays (breakpoints, D and 1/gamma per segment, start step per seed)."""
     if schedule is None:
         ks = KernelSchedule(_NO_BREAKS, np.array([float(D)]), np.array([1.0 / float(gamma)]),
@@ -563,8 +580,9 @@ def _schedule_args(n, D, gamma, schedule, t0):
     return ks.t, ks.D, ks.inv_gamma, start, bool(TRACK_TOP) and ks.track
 
 
-def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site, *,
-            schedule=None, t0=None):
+def advance(rho: F64, nsteps: int, D: float, gamma: float, law: int, check_range: bool,
+            status: I64, bad_step: I64, bad_site: I64, *,
+            schedule: ScheduleLike | None = None, t0: ArrayLike | None = None) -> None:
     """Advance every seed of ``rho[n, L]`` by ``nsteps`` steps of Eq. (10), in place.
 
     The seeds are split into ``numba.get_num_threads()`` contiguous blocks, one per
@@ -617,8 +635,9 @@ def advance(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site,
 
 
 @_pjit
-def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, bad_site,
-                   flush=True, track=True):
+def advance_prange(rho: F64, nsteps: int, D: float, gamma: float, law: int,
+                   check_range: bool, status: I64, bad_step: I64, bad_site: I64,
+                   flush: bool = True, track: bool = True) -> None:
     """:func:`advance` with the seeds spread over numba's threading layer (``prange``).
 
     Same arguments (``flush`` plays :data:`FLUSH_DENORMALS`, ``track`` :data:`TRACK_TOP`)
@@ -648,7 +667,7 @@ def advance_prange(rho, nsteps, D, gamma, law, check_range, status, bad_step, ba
 
 
 @_jit
-def _interface_gap_below(rho, threshold, top):
+def _interface_gap_below(rho: F64, threshold: float, top: int) -> tuple[int, float]:
     """:func:`_interface_gap` of the sites up to ``top``; ``rho[top:]`` must be +0.0.
 
     Bitwise that of the whole column for a threshold >= 0: +0.0 is not above it, and an
@@ -661,9 +680,10 @@ def _interface_gap_below(rho, threshold, top):
 
 
 @_jit
-def _gap_origin_rows(rho, lo, hi, sched_t, sched_D, sched_ig, t0, law, gap_threshold,
-                     threshold, max_steps, check_range, t_origin, status, bad_step, bad_site,
-                     flush, track):
+def _gap_origin_rows(rho: F64, lo: int, hi: int, sched_t: I64, sched_D: F64, sched_ig: F64,
+                     t0: I64, law: int, gap_threshold: float, threshold: float,
+                     max_steps: int, check_range: bool, t_origin: I64, status: I64,
+                     bad_step: I64, bad_site: I64, flush: bool, track: bool) -> None:
     L = rho.shape[1]
     K = sched_t.shape[0]
     mxcsr = get_mxcsr()
@@ -702,8 +722,12 @@ def _gap_origin_rows(rho, lo, hi, sched_t, sched_D, sched_ig, t0, law, gap_thres
     set_mxcsr(mxcsr)
 
 
-def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, check_range,
-                    t_origin, status, bad_step, bad_site, *, schedule=None, t0=None):
+def find_gap_origin(rho: F64, D: float, gamma: float, law: int, gap_threshold: float,
+                    threshold: float, max_steps: int | np.integer[Any], check_range: bool,
+                    t_origin: I64,
+                    status: I64, bad_step: I64, bad_site: I64, *,
+                    schedule: ScheduleLike | None = None,
+                    t0: ArrayLike | None = None) -> None:
     """Step each seed until its interface gap first rises to ``gap_threshold`` from below.
 
     The gap is rho(b) - rho(b+1) at the interface b (top-most site above ``threshold``).
@@ -724,7 +748,8 @@ def find_gap_origin(rho, D, gamma, law, gap_threshold, threshold, max_steps, che
 
 
 @_jit
-def reduce_observables(rho, threshold, H, interface, gap, bad_site, track=True):
+def reduce_observables(rho: F64, threshold: float, H: F64, interface: I64, gap: F64,
+                       bad_site: I64, track: bool = True) -> None:
     """Observables of the state of Eq. (10) for every seed, at an output time.
 
     Parameters

@@ -40,10 +40,18 @@ No I/O here: :mod:`granlog.solvers.ode` drives these kernels.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numba as nb
 
 from .common import EXPONENTIAL, FERMI, LAW_CODES, interface_gap
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
+    F64 = NDArray[np.float64]
+    I64 = NDArray[np.int64]
 
 __all__ = [
     "EXPONENTIAL",
@@ -130,7 +138,7 @@ _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 
 # --------------------------------------------------------------------- model
 @_jit
-def _mob(alpha, inv_gamma, law):
+def _mob(alpha: float, inv_gamma: float, law: int) -> tuple[float, float]:
     """Mobility m(alpha) and its derivative m'(alpha)."""
     if law == EXPONENTIAL:
         m = math.exp(-alpha * inv_gamma)
@@ -148,7 +156,7 @@ def _mob(alpha, inv_gamma, law):
 
 
 @_jit
-def rhs(y, D, inv_gamma, law, F, f):
+def rhs(y: F64, D: float, inv_gamma: float, law: int, F: F64, f: F64) -> None:
     """Right-hand side of Eq. (9): ``f = D (F[1:] - F[:-1])``; face fluxes left in ``F``."""
     L = y.shape[0]
     F[0] = 0.0
@@ -174,7 +182,8 @@ def rhs(y, D, inv_gamma, law, F, f):
 
 
 @_jit
-def rhs_jac(y, D, inv_gamma, law, F, P, Q, f, jd, jl, ju):
+def rhs_jac(y: F64, D: float, inv_gamma: float, law: int, F: F64, P: F64, Q: F64, f: F64,
+            jd: F64, jl: F64, ju: F64) -> None:
     """Right-hand side ``f`` and the three diagonals of the analytic Jacobian.
 
     ``jd[i] = J[i, i]``, ``ju[i] = J[i, i+1]``, ``jl[i] = J[i+1, i]`` (i = 0..L-2).
@@ -210,7 +219,7 @@ def rhs_jac(y, D, inv_gamma, law, F, P, Q, f, jd, jl, ju):
 
 # --------------------------------------------------------------------- linear algebra
 @_jit
-def gt_factor(dl, d, du, du2, ipiv):
+def gt_factor(dl: F64, d: F64, du: F64, du2: F64, ipiv: I64) -> tuple[int, int]:
     """LU factorisation with partial pivoting of a tridiagonal matrix, in place.
 
     Same algorithm as LAPACK ``dgttrf``: ``dl`` (n-1) sub-, ``d`` (n) main, ``du`` (n-1)
@@ -257,7 +266,8 @@ def gt_factor(dl, d, du, du2, ipiv):
 
 
 @_jit
-def gt_solve(dl, dinv, du, du2, ipiv, npiv, b):
+def gt_solve(dl: F64, dinv: F64, du: F64, du2: F64, ipiv: I64, npiv: int,
+             b: F64) -> None:
     """Solve A x = b in place with the factors of :func:`gt_factor` (LAPACK ``dgtts2``)."""
     n = dinv.shape[0]
     if npiv == 0:
@@ -287,7 +297,8 @@ N_WORK = 13
 
 
 @_jit
-def rodas_step(y, h, D, inv_gamma, law, rtol, atol, jac, work, ipiv, ynew, stats):
+def rodas_step(y: F64, h: float, D: float, inv_gamma: float, law: int, rtol: float,
+               atol: float, jac: F64, work: F64, ipiv: I64, ynew: F64, stats: I64) -> float:
     """One RODAS4 step of size ``h`` from ``y``.
 
     Parameters
@@ -396,7 +407,7 @@ def rodas_step(y, h, D, inv_gamma, law, rtol, atol, jac, work, ipiv, ynew, stats
 
 
 @_jit
-def _active(y):
+def _active(y: F64) -> int:
     """Number of sites up to the top-most non-zero one (at least 2)."""
     for i in range(y.shape[0] - 1, -1, -1):
         if y[i] != 0.0:
@@ -405,7 +416,7 @@ def _active(y):
 
 
 @_jit
-def _in_range(y, tol):
+def _in_range(y: F64, tol: float) -> bool:
     for i in range(y.shape[0]):
         v = y[i]
         if not (v >= -tol and v <= 1.0 + tol):
@@ -414,7 +425,7 @@ def _in_range(y, tol):
 
 
 @_jit
-def _project(y):
+def _project(y: F64) -> bool:
     """Move small excursions outside [0, 1] to a neighbour; mass kept. True if any.
 
     Also flushes |y| < TINY to 0 (a change of the mass below L * 1e-150): decayed tails
@@ -446,15 +457,17 @@ N_CTRL = 5
 
 
 @_jit
-def _keep(ctrl, reject, need_jac):
+def _keep(ctrl: F64, reject: bool, need_jac: bool) -> None:
     """Store the loop state of :func:`advance` in ``ctrl`` for the next call."""
     ctrl[3] = 1.0 if reject else 0.0
     ctrl[4] = 0.0 if need_jac else 1.0
 
 
 @_jit
-def advance(y, t, t_end, h, hmax, D, gamma, law, rtol, atol, max_steps, jac, work, ipiv,
-            ynew, stats, ctrl, watch_gap, gap_threshold, threshold):
+def advance(y: F64, t: float, t_end: float, h: float, hmax: float, D: float, gamma: float,
+            law: int, rtol: float, atol: float, max_steps: int, jac: F64, work: F64,
+            ipiv: I64, ynew: F64, stats: I64, ctrl: F64, watch_gap: bool,
+            gap_threshold: float, threshold: float) -> tuple[int, float, float]:
     """Integrate Eq. (9) from ``t`` to ``t_end`` with RODAS4, updating ``y`` in place.
 
     Parameters

@@ -13,6 +13,9 @@ still counts L sites per step (the model's work, not the kernel's).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any, NoReturn
+
 import numba as nb
 import numpy as np
 
@@ -24,7 +27,14 @@ from .base import Problem, Progress, SolverFailure, SolverResult, UnstableRunErr
 __all__ = ["MapSolver", "SOLVER", "solve_map", "steps_per_call", "SITE_UPDATES_PER_CALL"]
 
 
-def _raise_unstable(problem, seeds, status, bad_step, bad_site, base_step, rho):
+def _raise_unstable(problem: Problem, seeds: Sequence[int], status: np.ndarray,
+                    bad_step: np.ndarray, bad_site: np.ndarray, base_step: Any,
+                    rho: np.ndarray) -> NoReturn:
+    """Raise the :class:`UnstableRunError` of the first seed with ``status == 1``.
+
+    ``base_step`` is the absolute step of each seed's state before the call (an array
+    of shape (n,)), or one step for all the seeds (a NumPy integer).
+    """
     j = int(np.flatnonzero(status == 1)[0])
     step = int(base_step[j] + bad_step[j]) if np.ndim(base_step) else int(base_step + bad_step[j])
     site = int(bad_site[j]) + 1
