@@ -1,9 +1,8 @@
 """The typed public API: mypy is clean on granlog/, and the public names are annotated.
 
-mypy reads its configuration from pyproject.toml ([tool.mypy]); the modules not yet
-annotated are listed in a temporary override there (``disallow_untyped_defs = false``).
-The annotation check below skips the public names defined in those modules, so that
-removing a module from the override holds its public names to the check as well.
+mypy reads its configuration from pyproject.toml ([tool.mypy]), which holds every
+granlog module to ``disallow_untyped_defs``: no override may exempt one (the numba
+kernels included; numba ignores the annotations, which stay strings).
 """
 
 from __future__ import annotations
@@ -27,23 +26,17 @@ requires_mypy = pytest.mark.skipif(
 )
 
 
-def _pending_modules() -> list[str]:
-    """Module patterns of the temporary override that allows unannotated functions."""
+def _exempt_modules() -> list[str]:
+    """Module patterns of any mypy override that allows unannotated functions."""
     config = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["mypy"]
     out: list[str] = []
     for override in config.get("overrides", []):
-        if override.get("disallow_untyped_defs") is False:
+        if any(override.get(key) is False
+               for key in ("disallow_untyped_defs", "disallow_incomplete_defs",
+                           "check_untyped_defs")):
             modules = override["module"]
             out += [modules] if isinstance(modules, str) else list(modules)
     return out
-
-
-def _matches(module: str, pattern: str) -> bool:
-    """mypy's override patterns: ``a.b`` is that module, ``a.*`` is ``a`` and below."""
-    if pattern.endswith(".*"):
-        base = pattern[:-2]
-        return module == base or module.startswith(base + ".")
-    return module == pattern
 
 
 def _unannotated(fn: Any, *, skip_first: bool) -> list[str]:
@@ -72,20 +65,15 @@ def test_granlog_ships_py_typed() -> None:
     assert (REPO / "granlog" / "py.typed").is_file()
 
 
-def test_temporary_override_names_only_modules_that_are_not_core() -> None:
-    pending = _pending_modules()
-    for core in ("granlog", "granlog.scene", "granlog.engine", "granlog.api",
-                 "granlog.archive", "granlog.solvers.base", "granlog.sweep.api"):
-        assert not any(_matches(core, p) for p in pending), core
+def test_no_granlog_module_is_exempt_from_annotations() -> None:
+    exempt = [p for p in _exempt_modules() if p == "granlog" or p.startswith("granlog.")]
+    assert not exempt, f"mypy overrides exempt granlog modules from annotations: {exempt}"
 
 
 @pytest.mark.parametrize("name", [n for n in granlog.__all__ if n != "__version__"])
 def test_public_name_is_annotated(name: str) -> None:
     obj = getattr(granlog, name)
     assert inspect.isfunction(obj) or inspect.isclass(obj), f"{name}: {obj!r}"
-    pending = [p for p in _pending_modules() if _matches(obj.__module__, p)]
-    if pending:
-        pytest.skip(f"{obj.__module__} is not typed yet (temporary mypy override {pending[0]})")
     if inspect.isclass(obj):
         init = obj.__init__
         if not inspect.isfunction(init):  # inherited from a builtin (Exception, object)
