@@ -3,6 +3,14 @@
 from __future__ import annotations
 
 import datetime as _dt
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import lmfit
+    import xarray as xr
+
+    from .registry import Law
 
 __all__ = ["fit_attrs", "SOURCE_ATTRS"]
 
@@ -10,7 +18,8 @@ __all__ = ["fit_attrs", "SOURCE_ATTRS"]
 SOURCE_ATTRS = ("scene_toml", "history", "granlog_version", "solver", "name")
 
 
-def fit_attrs(law, ds, model, window):
+def fit_attrs(law: Law, ds: xr.Dataset, model: lmfit.Model,
+              window: Mapping[str, Any]) -> dict[str, Any]:
     """NetCDF-safe attributes of a fit of ``law`` to run ``ds``.
 
     Parameters
