@@ -140,11 +140,17 @@ def make_problem(scene: Scene, start: StartState) -> tuple[Problem, np.ndarray]:
     if np.any(start.t_start != start.t_start[0]):
         raise SceneError(f"start_from = {start.source!r}: seeds end at different times")
     t0 = float(start.t_start[0])
-    if scene.solver == "map" and t0 != round(t0):
+    # the hybrid runs the map only before t_switch (a time label of the output axis)
+    on_map = scene.map_clock and (scene.solver != "hybrid" or scene.t_switch > t0)
+    if on_map and t0 != round(t0):
+        what = ("the map counts whole steps" if scene.solver != "hybrid" else
+                f"solver = 'hybrid' runs the map until t_switch = {scene.t_switch:g}, and "
+                "the map counts whole steps")
+        fix = ", or t_switch <= t_last" if scene.solver == "hybrid" else ""
         raise SceneError(
             f"start_from = {start.source!r}: the archive ends at t_last = {t0!r}, not a "
-            "whole step; the map counts whole steps, so it cannot continue it on the same "
-            "clock (continue it with solver = 'ode')"
+            f"whole step; {what}, so it cannot continue it on the same clock (continue it "
+            f"with solver = 'ode'{fix})"
         )
     times = times[times > t0]
     if times.size == 0:
@@ -153,6 +159,8 @@ def make_problem(scene: Scene, start: StartState) -> tuple[Problem, np.ndarray]:
         )
     problem = Problem.from_scene(scene, start.rho, times - t0, seeds=start.seeds,
                                  t_start=start.t_start, mass=start.mass)
+    # t_switch is a label of the output axis (absolute here): on the problem's clock
+    problem = problem.with_options(t_switch=max(0.0, float(scene.t_switch) - t0))
     return problem, times
 
 

@@ -34,10 +34,13 @@ __all__ = [
     "range_text",
     "SCHEDULE_KEYS",
     "SCHEDULE_LIMIT",
+    "TARGET_REFERENCES",
 ]
 
 #: The solvers a scene may name (``auto`` picks one of the others).
-SOLVERS = ("map", "ode", "meanfield", "asymptotic", "auto")
+SOLVERS = ("map", "ode", "meanfield", "asymptotic", "hybrid", "auto")
+#: What ``target_error`` is measured against (``auto``): Eq. (9) or the map Eq. (10).
+TARGET_REFERENCES = ("ode", "map")
 #: Where the clock starts.
 ORIGINS = ("start", "gap")
 #: Largest model time a scene may ask for: float64 still resolves a unit step there
@@ -191,7 +194,8 @@ SCENE_FIELDS: tuple[FieldSpec, ...] = (
               hi_open=True, sweepable=True),
     FieldSpec("origin_max", "float", 1e8, "longest search for the gap origin (steps or model "
               "time)", lo=1.0, hi=T_LIMIT),
-    FieldSpec("solver", "choice", "map", "which level of the model to solve",
+    FieldSpec("solver", "choice", "map", "which level of the model to solve ('hybrid': the "
+              "map until t_switch, then the lattice equation from the map's state)",
               choices=SOLVERS),
     FieldSpec("rtol", "float", 1e-8, "relative tolerance of the adaptive solvers",
               lo=RTOL_MIN, hi=0.1, hi_open=True,
@@ -204,8 +208,9 @@ SCENE_FIELDS: tuple[FieldSpec, ...] = (
               "that leaves [0, 1] stops with seed, step and site)"),
     FieldSpec("meanfield_prefactor", "float", 1.0, "prefactor k of the mean-field equation "
               "B da/dt = k D a^2 m(a / (1 - a))", lo=0.0, lo_open=True, sweepable=True),
-    FieldSpec("target_error", "float", 1e-6, "error target in density for solver = 'auto'",
-              lo=0.0, hi=0.1, lo_open=True, hi_open=True),
+    FieldSpec("target_error", "float", 1e-6, "error target in density for solver = 'auto' "
+              "(measured against target_reference)", lo=0.0, hi=0.1, lo_open=True,
+              hi_open=True),
     FieldSpec("start_from", "path", None, "archive whose last state (rho_last at t_last) is "
               "the initial state", note="a path to a run archive"),
     FieldSpec("name", "str", "", "free label"),
@@ -218,6 +223,14 @@ SCENE_FIELDS: tuple[FieldSpec, ...] = (
               note=f"entries with t in [0, {T_LIMIT:g}] strictly increasing (integers for the "
                    "map), gamma and D as the scene fields, each segment within the stability "
                    "bound of the map (check = true); not with solver = 'asymptotic'"),
+    FieldSpec("t_switch", "float", 10000.0, "solver = 'hybrid': the time (on the output "
+              "axis, from the origin) at which the map hands its state to the lattice "
+              "equation", lo=0.0, hi=T_LIMIT,
+              note="an integer (the map counts whole steps)"),
+    FieldSpec("target_reference", "choice", "ode", "what target_error of solver = 'auto' is "
+              "measured against: the lattice equation Eq. (9) ('ode'), or the paper's map "
+              "Eq. (10) ('map': auto runs the hybrid or the map)",
+              choices=TARGET_REFERENCES),
 )
 
 #: name -> spec

@@ -118,8 +118,9 @@ class Scene:
         is the top-most occupied site. Default 1e-6.
     origin_max : float
         Largest number of steps (map) or model time (ode) searched for the gap origin.
-    solver : {"map", "ode", "meanfield", "asymptotic", "auto"}
-        Which level of the model to solve (see docs/solvers.md).
+    solver : {"map", "ode", "meanfield", "asymptotic", "hybrid", "auto"}
+        Which level of the model to solve (see docs/solvers.md); ``"hybrid"``: the map
+        until ``t_switch``, then the lattice equation Eq. (9) from the map's state.
     rtol, atol : float
         Error tolerances of the adaptive solvers, in (0, 0.1).
     profiles : bool
@@ -131,6 +132,9 @@ class Scene:
         Prefactor k of the mean-field equation B da/dt = k D a^2 m(...) (Eq. (23) has 1).
     target_error : float
         Error target in ``density`` for ``solver = "auto"``.
+    target_reference : {"ode", "map"}
+        What ``target_error`` is measured against: Eq. (9) (default) or the map Eq. (10)
+        (then ``auto`` runs the hybrid, or the map itself).
     start_from : str, optional
         Path of an archive whose last state (``rho_last``) is the initial state.
     name : str
@@ -144,6 +148,10 @@ class Scene:
         origin = "gap"; strictly increasing, integers for the map); before the first
         entry the scene's own ``gamma`` and ``D`` hold. In TOML an array of tables
         (``[[schedule]]``). See docs/scenes.md and docs/protocols.md.
+    t_switch : float
+        ``solver = "hybrid"``: the output-axis time (from the origin; the absolute time
+        label when continuing an archive) up to which the exact map runs; the lattice
+        equation goes on from the map's state there. An integer (the map's clock).
     """
 
     L: int = 1024
@@ -172,6 +180,8 @@ class Scene:
     name: str = ""
     sweep: dict[str, Any] = field(default_factory=dict)
     schedule: Any = None
+    t_switch: float = 10000.0
+    target_reference: str = "ode"
 
     def __post_init__(self) -> None:
         self._validate()
@@ -210,8 +220,12 @@ class Scene:
                      "rtol", "atol", "profiles", "check"):
             self._set(name, spec[name].check(getattr(self, name)))
         self._check_size()
-        for name in ("meanfield_prefactor", "target_error"):
+        for name in ("meanfield_prefactor", "target_error", "t_switch", "target_reference"):
             self._set(name, spec[name].check(getattr(self, name)))
+        if self.t_switch != round(self.t_switch):
+            raise SceneError(
+                f"t_switch = {self.t_switch!r}: the hybrid's map counts whole steps, so "
+                f"t_switch must be an integer in [0, {T_LIMIT:g}]")
         if self.start_from is not None and not isinstance(self.start_from, str | Path):
             raise SceneError(f"start_from = {self.start_from!r} is not a path")
         if self.start_from is not None:
@@ -223,7 +237,7 @@ class Scene:
         self._check_schedule()
         self._check_sweep()
         # with gamma, D or mobility swept, the bound is checked per member (_check_sweep)
-        if self.check and self.solver == "map" and not {"gamma", "D", "mobility"} & set(self.sweep):
+        if self.check and self.map_clock and not {"gamma", "D", "mobility"} & set(self.sweep):
             bound = stability_bound(self.gamma, self.mobility)
             if self.D > bound:  # the accepted set is the guaranteed set: no slack
                 raise SceneError(
@@ -232,10 +246,11 @@ class Scene:
                     f"{bound:.6g} (= min(1/m(0), 1/M(gamma)), docs/model.md); pass check = false "
                     "to run past it"
                 )
-        if self.solver == "map" and self.times is None and self.t_max != round(self.t_max):
+        if (self.map_clock and self.times is None and self.t_max != round(self.t_max)
+                and (self.solver != "hybrid" or self.t_max <= self.t_switch)):
             raise SceneError(
                 f"t_max = {self.t_max!r}: the map counts whole steps, so t_max must be an "
-                "integer >= 1"
+                f"integer >= 1{self._clock_why()}"
             )
         if self.solver == "asymptotic":
             limit = _ASYMPTOTIC_INV_GAMMA[self.mobility]
@@ -245,11 +260,15 @@ class Scene:
                     f"{self.mobility} law: Eq. (30) needs e^(1/gamma) in float64, allowed "
                     f"gamma >= {1.0 / limit:.3g}; use solver = 'meanfield' or 'ode'"
                 )
-        if self.solver == "map":
-            if self.times is not None and np.any(self.times != np.round(self.times)):
+        if self.map_clock and self.times is not None:
+            on_map = (self.times <= self.t_switch if self.solver == "hybrid"
+                      else np.ones(self.times.shape, bool))
+            bad = on_map & (self.times != np.round(self.times))
+            if np.any(bad):
                 raise SceneError(
                     f"times = {self.times_list()!r}: the map counts whole steps, so times "
-                    "must be integers"
+                    f"must be integers{self._clock_why()} (first not: "
+                    f"{float(self.times[bad][0])!r})"
                 )
         if self.profiles and self.solver in ("meanfield", "asymptotic"):
             raise SceneError(
@@ -294,10 +313,11 @@ class Scene:
             if "gamma" not in entry and "D" not in entry:
                 raise SceneError(f"{where} (t = {t!r}) sets neither gamma nor D: give one "
                                  "or both")
-            if self.solver == "map" and t != round(t):
+            if self.map_clock and t != round(t):
                 raise SceneError(
                     f"{where}.t = {t!r}: the map counts whole steps, so breakpoints must be "
-                    "integers >= 0 (or use solver = 'ode' or 'meanfield')")
+                    f"integers >= 0{self._clock_why()} (or use solver = 'ode' or "
+                    "'meanfield')")
             if out and t <= out[-1]["t"]:
                 raise SceneError(
                     f"{where}.t = {t!r} is not after schedule[{i - 1}].t = {out[-1]['t']!r}: "
@@ -321,7 +341,7 @@ class Scene:
         self._set("schedule", out)
         # the segments' bound, like the scene's own (per member when gamma, D or the law
         # are swept: a member above it is kept as a member that does not run)
-        if self.check and self.solver == "map" and not {"gamma", "D", "mobility"} & set(
+        if self.check and self.map_clock and not {"gamma", "D", "mobility"} & set(
                 self.sweep):
             gamma, D = self.gamma, self.D
             for i, e in enumerate(out):
@@ -334,6 +354,25 @@ class Scene:
                         f"({self.mobility} mobility): allowed 0 < D <= {bound:.6g} (= "
                         "min(1/m(0), 1/M(gamma)), docs/model.md); lower D in that entry or "
                         "pass check = false to run past it")
+
+    @property
+    def map_clock(self) -> bool:
+        """Whether the map Eq. (10) runs (map, hybrid, or auto measured against the map).
+
+        Such a scene counts whole steps (integer times and breakpoints) and, with
+        ``check = true``, is held to the map's stability bound.
+        """
+        solver = getattr(self, "solver", "map")
+        return solver in ("map", "hybrid") or (
+            solver == "auto" and getattr(self, "target_reference", "ode") == "map")
+
+    def _clock_why(self) -> str:
+        """Why a scene counts whole steps, when it is not the plain map (for messages)."""
+        if self.solver == "hybrid":
+            return f" (solver = 'hybrid' runs the map until t_switch = {self.t_switch:g})"
+        if self.solver == "auto":
+            return " (solver = 'auto' with target_reference = 'map' may run the map)"
+        return ""
 
     def _check_sweep(self) -> None:
         """Build and validate every member of the sweep grid, once (see :attr:`members`).
@@ -516,7 +555,7 @@ class Scene:
         """Output times (float64), relative to the origin."""
         if self.times is not None:
             return np.asarray(self.times, dtype=np.float64)
-        return log_times(self.t_max, self.n_times, integer=self.solver == "map")
+        return log_times(self.t_max, self.n_times, integer=self.map_clock)
 
     def times_list(self) -> list[float] | None:
         return None if self.times is None else [float(v) for v in np.ravel(self.times)]

@@ -33,7 +33,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", default="bench-out", help="output folder")
     p.add_argument("--quick", action="store_true", help="small sizes (seconds, for CI)")
     p.add_argument("--only", action="append", default=None, metavar="NAME",
-                   help="run only this benchmark (map, work-precision, sweep); repeatable")
+                   help="run only this benchmark (map, work-precision, sweep, startup, fits, "
+                        "levels, paper, small-sweep); repeatable")
 
 
 def _unavailable(what: str, exc: BaseException) -> int:

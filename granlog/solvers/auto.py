@@ -10,7 +10,8 @@ Candidates are the approximations of Eq. (9) that granlog offers for a scene:
   profiles (they have none).
 
 The map (Eq. (10)) is a different discretisation and the peers (scipy BDF, CVODE) are
-not granlog solvers: they are in the table but never picked. A candidate is eligible
+not granlog solvers: they are in the table but never picked (with
+``target_reference = "map"`` see below). A candidate is eligible
 when its measured max error over all benchmark times (floored at the agreement of the
 two reference methods, below which nothing is measured) is <= ``target_error``; the one
 with the least measured CPU time wins. The pick is recorded in the result attrs
@@ -23,6 +24,15 @@ promised 1e-6), so the table only chooses the starting point. ``auto`` then meas
 the error of the run it made, against a tighter ode solve of the first seeds
 (:func:`estimate_error`), records it (``error_estimate``, ``error_reference``), and
 reruns tighter until the estimate meets the target, or fails with the estimates.
+
+With ``target_reference = "map"`` the target is the distance to the paper's numerics,
+the exact map, and the candidates are the ``hybrid`` (the map until ``t_switch``, then
+Eq. (9)) and the map itself. The first ``t_switch`` is the smallest power of ten with
+:data:`HYBRID_ERROR_TIMES` / t_switch <= target_error (the hybrid's measured error after
+the switch falls like 1/t_switch: ``granlog bench --only levels``); the error of the run
+made is then measured against the map of the first seeds (:func:`map_reference`, which
+costs a map run of those seeds), ``t_switch`` is raised tenfold while it misses, and the
+map itself (error 0 by definition) is the last resort, so this never fails.
 """
 
 from __future__ import annotations
@@ -42,7 +52,8 @@ from ..fields import ATOL_MIN, RTOL_MIN
 from .base import Problem, Progress, SolverResult, get_solver
 
 __all__ = ["AutoSolver", "SOLVER", "solve_auto", "pick_solver", "load_table", "TABLE_PATH",
-           "CANDIDATES", "estimate_error"]
+           "CANDIDATES", "estimate_error", "first_switch", "map_reference",
+           "HYBRID_ERROR_TIMES"]
 
 #: Where the shipped work-precision table lives.
 TABLE_PATH = Path(__file__).resolve().parent.parent / "data" / "work_precision.json"
@@ -228,6 +239,8 @@ def solve_auto(problem: Problem, progress: Progress | None = None) -> SolverResu
     SceneError
         When the table says no candidate reaches the target at all.
     """
+    if problem.target_reference == "map":
+        return _solve_against_map(problem, progress)
     table = load_table()
     target = problem.target_error
     entry = pick_solver(target, profiles=problem.profiles, table=table)
@@ -271,6 +284,57 @@ def _record(result: SolverResult, cand: dict[str, Any], entry: dict[str, Any],
     )
     if cand["solver"] == "ode":
         result.attrs.update(picked_rtol=float(cand["rtol"]), picked_atol=float(cand["atol"]))
+
+
+#: max |density - map| after the switch, times t_switch, of the hybrid (default rtol):
+#: ~2.5e-3 on L = 256 and the paper scene (``granlog bench --only levels``); it only sets
+#: the first t_switch tried, the error of the run made is measured.
+HYBRID_ERROR_TIMES = 3e-3
+
+
+def first_switch(target_error: float) -> float:
+    """The first t_switch tried: the smallest power of ten with C / t_switch <= target."""
+    return float(10.0 ** math.ceil(math.log10(max(1.0, HYBRID_ERROR_TIMES / target_error))))
+
+
+def map_reference(problem: Problem) -> SolverResult:
+    """The map Eq. (10) on the first :data:`CHECK_SEEDS` seeds: the reference of a run
+    whose error is measured against the map."""
+    return get_solver("map").solve(_subset(problem, min(CHECK_SEEDS, problem.n_seeds)))
+
+
+def _solve_against_map(problem: Problem, progress: Progress | None) -> SolverResult:
+    """``auto`` with ``target_reference = "map"``: the hybrid, or the map (module notes)."""
+    target = problem.target_error
+    t_end = float(problem.times[-1])
+    t_switch = first_switch(target)
+    ref: SolverResult | None = None
+    tried: list[str] = []
+    k = min(CHECK_SEEDS, problem.n_seeds)
+    while t_switch < t_end and len(tried) < MAX_ATTEMPTS - 1:
+        result = get_solver("hybrid").solve(problem.with_options(t_switch=t_switch),
+                                            progress if not tried else None)
+        if ref is None:
+            ref = map_reference(problem)
+        diff = np.abs(result.density[:k] - ref.density)
+        est = float(np.max(diff)) if np.all(np.isfinite(diff)) else math.inf
+        tried.append(f"hybrid t_switch={t_switch:g}: measured error {est:.3g}")
+        if est <= target:
+            result.attrs.update(
+                solver_picked="hybrid", picked_t_switch=t_switch, error_estimate=est,
+                error_reference=(f"max |density - map| over seeds {list(problem.seeds[:k])} "
+                                 "and every output time (the map run on those seeds)"),
+                attempts="; ".join(tried), target_error=float(target),
+                target_reference="map")
+            return result
+        t_switch *= 10.0
+    result = get_solver("map").solve(problem, progress if not tried else None)
+    tried.append("map: the reference itself, error 0")
+    result.attrs.update(
+        solver_picked="map", error_estimate=0.0,
+        error_reference="the map itself (the reference of target_reference = 'map')",
+        attempts="; ".join(tried), target_error=float(target), target_reference="map")
+    return result
 
 
 class AutoSolver:

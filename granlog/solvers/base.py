@@ -1,7 +1,8 @@
 """The solver interface: a resolved :class:`Problem` in, a :class:`SolverResult` out.
 
 Every level of the model (the map Eq. (10), the lattice equation Eq. (9), the mean
-field Eq. (23), the asymptotic law Eq. (30), and ``auto``) is a :class:`Solver`:
+field Eq. (23), the asymptotic law Eq. (30), the ``hybrid`` of the map and Eq. (9), and
+``auto``) is a :class:`Solver`:
 
 .. code-block:: python
 
@@ -95,6 +96,11 @@ class Problem:
         :attr:`gamma` and :attr:`D`). Strictly increasing in ``t``; empty without a
         schedule. Times are absolute (counted from the initial state, like ``t_start``
         and ``t_origin``), not relative to the origin. See :meth:`segments`.
+    t_switch : float
+        The hybrid's switch from the map to Eq. (9), on the clock of :attr:`times`
+        (relative to the origin; an integer).
+    target_reference : {"ode", "map"}
+        What ``auto`` measures :attr:`target_error` against.
     """
 
     rho0: np.ndarray
@@ -116,6 +122,8 @@ class Problem:
     meanfield_prefactor: float = 1.0
     target_error: float = 1e-6
     schedule: tuple[tuple[float, float, float], ...] = ()
+    t_switch: float = 10000.0
+    target_reference: str = "ode"
 
     @property
     def n_seeds(self) -> int:
@@ -200,6 +208,8 @@ class Problem:
             meanfield_prefactor=float(scene.meanfield_prefactor),
             target_error=float(scene.target_error),
             schedule=resolve_schedule(scene.gamma, scene.D, getattr(scene, "schedule", None)),
+            t_switch=float(getattr(scene, "t_switch", 10000.0)),
+            target_reference=str(getattr(scene, "target_reference", "ode")),
         )
 
 
@@ -271,6 +281,7 @@ REGISTRY: dict[str, str] = {
     "ode": "granlog.solvers.ode:SOLVER",
     "meanfield": "granlog.solvers.closed_form:MEANFIELD",
     "asymptotic": "granlog.solvers.closed_form:ASYMPTOTIC",
+    "hybrid": "granlog.solvers.hybrid:SOLVER",
     "auto": "granlog.solvers.auto:SOLVER",
 }
 
