@@ -47,7 +47,7 @@ test-slow: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -n 2 -m slow
 
 lint: $(VENV)/.installed-test
-	$(BIN)/ruff check granlog validation benchmarks tests
+	$(BIN)/ruff check granlog validation benchmarks tests docs/_hooks
 	$(BIN)/mypy
 	$(BIN)/python tests/_layers.py
 

@@ -48,6 +48,7 @@ markdown_extensions:
 
 plugins:
   - search
+  - markdown-exec
   - mkdocstrings:
       default_handler: python
       handlers:
@@ -66,6 +67,11 @@ nav:
   - Home: index.md
   - Tutorial:
       - Getting started: getting-started.md
+  - How-to:
+      - Sweep and fit over its dimensions: howto/sweep-fits.md
+      - Continue a run: howto/continue-run.md
+      - Compare relaxation laws: howto/compare-laws.md
+      - Run the validation suite: howto/validate.md
   - Explanation:
       - The model: model.md
       - Design: design.md
