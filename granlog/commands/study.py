@@ -3,19 +3,23 @@
 * ``knight-map``: Eq. (1) fitted across the tapping intensity gamma on the lattice, with
   the paper's theory (Eq. (30)) beside it (:mod:`granlog.studies.intensity`);
 * ``protocols``: tapping protocols, a sudden switch of gamma (the memory-effect test)
-  and a ramp of gamma up and down (:mod:`granlog.studies.tapping`).
+  and a ramp of gamma up and down (:mod:`granlog.studies.tapping`);
+* ``fig2-calibration``: the paper's Fig. 2 curve (Eq. (1), published parameters)
+  calibrated back to gamma and D of the map (:mod:`granlog.studies.calibration`).
 """
 
 from __future__ import annotations
 
 import argparse
 
-HELP = "studies beyond the paper: knight-map (Eq. (1) across gamma), protocols (switch, ramp)"
+HELP = ("studies beyond the paper: knight-map (Eq. (1) across gamma), protocols (switch, "
+        "ramp), fig2-calibration (Fig. 2 calibrated back to gamma, D)")
 
 #: study name -> (module, function) of granlog.studies
 STUDIES = {
     "knight-map": ("granlog.studies.intensity", "knight_map"),
     "protocols": ("granlog.studies.tapping", "run_protocols"),
+    "fig2-calibration": ("granlog.studies.calibration", "fig2_calibration"),
 }
 
 

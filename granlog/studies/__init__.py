@@ -10,7 +10,10 @@
   with Eq. (30) beside it (:func:`knight_map`); what ``granlog study knight-map`` runs;
 * :mod:`granlog.studies.tapping`: tapping protocols through a ``schedule`` of gamma
   (a sudden switch: the memory-effect test; a ramp up and down; :func:`protocols`);
-  what ``granlog study protocols`` runs.
+  what ``granlog study protocols`` runs;
+* :mod:`granlog.studies.calibration`: the paper's Fig. 2 curve calibrated back to the
+  map's gamma and D (:func:`~granlog.studies.calibration.fig2_calibration`); what
+  ``granlog study fig2-calibration`` runs.
 
 ``granlog.studies.knight_map(out_dir, ...)`` and ``granlog.studies.protocols(out_dir,
 ...)`` load their module on first use.
