@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import re
 from collections.abc import Iterator
 from typing import Any
 
@@ -176,6 +177,36 @@ def fill(markdown: str) -> str:
     return "\n".join(lines)
 
 
+#: a Sphinx role left in a docstring, as Markdown renders it: :func:<code>~a.b</code>
+_ROLE = re.compile(r":(?:class|func|meth|mod|data|attr|exc|obj):<code>(~?)([\w.]+)</code>")
+
+
+def roles_to_code(html: str) -> str:
+    """Sphinx roles of the numpydoc docstrings as code, linked when the name is public.
+
+    ``:func:`granlog.fit_knight``` becomes a link to that entry of the API page (the
+    docstrings are rendered there only);
+    ``:class:`~granlog.fit.FitError``` becomes ``FitError`` (the ``~`` form shows the
+    last component, as in Sphinx); other names stay as code.
+    """
+    targets = {name: _api_target(name) for name in api_names()}
+
+    def sub(m: re.Match[str]) -> str:
+        name = m.group(2)
+        shown = name.rsplit(".", 1)[-1] if m.group(1) else name
+        public = name.removeprefix("granlog.")
+        if public in targets:
+            return f'<a href="#{targets[public]}"><code>{shown}</code></a>'
+        return f"<code>{shown}</code>"
+
+    return _ROLE.sub(sub, html)
+
+
 def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
     """MkDocs event: fill the markers of a page."""
     return fill(markdown) if "<!-- granlog:" in markdown else markdown
+
+
+def on_page_content(html: str, page: Any, config: Any, files: Any) -> str:
+    """MkDocs event: the Sphinx roles of the docstrings on the API page."""
+    return roles_to_code(html) if 'class="doc doc-' in html else html
