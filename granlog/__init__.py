@@ -32,6 +32,7 @@ _EXPORTS: dict[str, str] = {
     "compare_laws": "granlog.fit.compare",
     "model_result": "granlog.fit.interop",
     "calibrate": "granlog.calibration.core",
+    "calibration_result": "granlog.calibration.interop",
     "GranlogError": "granlog.errors",
     "SceneError": "granlog.errors",
     "ArchiveError": "granlog.errors",
@@ -64,6 +65,7 @@ __all__ = [
     "compare_laws",
     "model_result",
     "calibrate",
+    "calibration_result",
     "GranlogError",
     "SolverError",
     "ExecutionError",
@@ -88,6 +90,7 @@ if TYPE_CHECKING:  # the names, for type checkers and IDEs
     from .api import run
     from .archive import open_archive, to_netcdf
     from .calibration.core import calibrate
+    from .calibration.interop import calibration_result
     from .errors import (
         ArchiveError,
         ExecutionError,

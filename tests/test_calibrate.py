@@ -232,3 +232,23 @@ def test_bad_inputs_raise_one_line_before_work(no_work, kwargs, match):
 def test_a_start_on_a_bound_moves_inside():
     assert cal_core._inside(1.0, 0.0, 1.0) == pytest.approx(1.0 - cal_core.START_MARGIN)
     assert cal_core._inside(0.5, 0.0, 1.0) == 0.5
+
+
+def test_calibration_result_is_lmfits(tmp_path):
+    from granlog.calibration.interop import calibration_result
+
+    scene = granlog.Scene(L=16, gamma=1.0, D=1.0, seeds=1, t_max=1e4, solver="map")
+    times = np.unique(np.round(np.geomspace(1, 5e3, 20)))
+    cal = granlog.calibrate(_curve(scene, times, gamma=0.8, D=0.6), scene, sigma=NOISE,
+                            solver="map", progress=False)
+    back = granlog.open_archive(granlog.to_netcdf(cal, tmp_path / "c.nc"))
+    res = granlog.calibration_result(back)
+    assert res is not None and calibration_result is granlog.calibration_result
+    assert res.params["gamma"].value == float(cal["value"].sel(param="gamma"))
+    assert res.params["D"].stderr == float(cal["stderr"].sel(param="D"))
+    assert res.chisqr == pytest.approx(float(np.sum((res.residual) ** 2)), rel=1e-9)
+    text = res.fit_report()
+    assert "gamma" in text and "+/-" in text
+    # eval runs the model again: the best fit comes back
+    again = res.eval(res.params, time=times)
+    np.testing.assert_allclose(again, cal["best_fit"].values, rtol=0, atol=1e-12)
