@@ -8,6 +8,7 @@ builds from.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import importlib.util
 import re
@@ -138,15 +139,23 @@ def test_cli_reference_covers_every_command_and_option(hook):
                 assert (action.metavar or action.dest) in section, (name, action.dest)
 
 
+def _field_section(text, name):
+    return text.split(f"### `{name}` ", 1)[1].split("\n### ", 1)[0]
+
+
 def test_scene_reference_covers_every_field(hook):
+    assert [f.name for f in dataclasses.fields(granlog.Scene)] == [
+        f.name for f in SCENE_FIELDS]
     text = hook.scene_reference()
-    rows = {line.split("|")[1].strip().strip("`"): line for line in text.splitlines()
-            if line.startswith("| `")}
+    rows = {line.split("`")[1]: line for line in text.splitlines() if line.startswith("| [`")}
     assert list(rows) == [f.name for f in SCENE_FIELDS]
     for f in SCENE_FIELDS:
         cells = [c.strip() for c in re.split(r"(?<!\\)\|", rows[f.name])[1:-1]]
-        assert cells[4] == ("yes" if f.sweepable else "no")
-        assert f.doc.replace("|", "\\|") in cells[5]
+        assert cells[1] == f.type_text
+        assert cells[3] == ("yes" if f.sweepable else "no")
+        section = _field_section(text, f.name)
+        assert f.doc[1:] in section
+        assert f"allowed: {f.allowed or 'any'}" in section
 
 
 @pytest.mark.parametrize(("field", "limit", "shown", "extra"), [
@@ -157,9 +166,9 @@ def test_scene_reference_covers_every_field(hook):
 def test_scene_reference_shows_the_enforced_limits(hook, field, limit, shown, extra):
     """The documented upper limit is the one the scene enforces (the limit is accepted,
     one more is refused, naming the field)."""
-    row = next(line for line in hook.scene_reference().splitlines()
-               if line.startswith(f"| `{field}` |"))
-    assert shown in row
+    allowed = next(line for line in _field_section(hook.scene_reference(), field).splitlines()
+                   if line.startswith("- allowed: "))
+    assert shown in allowed
     granlog.Scene(**extra, **{field: limit})
     with pytest.raises(granlog.SceneError, match=field):
         granlog.Scene(**extra, **{field: limit + 1})

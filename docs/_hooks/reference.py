@@ -25,7 +25,7 @@ from typing import Any
 MARKERS = ("api", "cli", "scene-fields", "bundled-scenes")
 
 #: width of the rendered --help text (argparse reads COLUMNS)
-HELP_WIDTH = 88
+HELP_WIDTH = 78
 
 
 # ----------------------------------------------------------------------------- API
@@ -123,16 +123,29 @@ def _default(value: Any) -> str:
 
 
 def scene_reference() -> str:
-    """Markdown: the table of every scene field (type, default, allowed, sweepable)."""
+    """Markdown: every scene field, a summary table and then one section per field.
+
+    The table has a row per field (type, default, sweepable; the name links to the
+    field's section); each section gives the meaning and the allowed values.
+    """
     from granlog.fields import SCENE_FIELDS
 
-    rows = ["| field | type | default | allowed | sweepable | meaning |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| field | type | default | sweepable |", "|---|---|---|---|"]
     for f in SCENE_FIELDS:
-        rows.append(f"| `{f.name}` | {_cell(f.type_text)} | {_cell(_default(f.default))} | "
-                    f"{_cell(f.allowed) or 'any'} | {'yes' if f.sweepable else 'no'} | "
-                    f"{_cell(f.doc)} |")
-    return "\n".join(rows) + "\n"
+        rows.append(f"| [`{f.name}`](#{_anchor(f.name)}) | {_cell(f.type_text)} | "
+                    f"{_cell(_default(f.default))} | {'yes' if f.sweepable else 'no'} |")
+    parts = ["\n".join(rows), ""]
+    for f in SCENE_FIELDS:
+        parts += [f"### `{f.name}` {{#{_anchor(f.name)}}}", "", f"{f.doc[0].upper()}{f.doc[1:]}.",
+                  "",
+                  f"- type: {f.type_text}; default: {_default(f.default)}; "
+                  f"sweepable: {'yes' if f.sweepable else 'no'}",
+                  f"- allowed: {f.allowed or 'any'}", ""]
+    return "\n".join(parts)
+
+
+def _anchor(name: str) -> str:
+    return "field-" + name.lower().replace("_", "-")
 
 
 def _first_sentence(text: str) -> str:
