@@ -85,7 +85,7 @@ nav:
       - Sweeps and clusters: sweeps.md
       - Tapping protocols: protocols.md
       - Benchmarks: benchmarks.md
-      # calibration.md (issue 16) joins here once it is on main
+      - Calibration: calibration.md
   - Reference:
       - Python API: reference/api.md
       - Command line: reference/cli.md
