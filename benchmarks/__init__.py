@@ -24,6 +24,9 @@ BENCHMARKS = {
     "sweep": ".scaling",
     "startup": ".startup",
     "fits": ".fits",
+    "levels": ".levels",
+    "paper": ".paper_job",
+    "small-sweep": ".small_sweep",
 }
 
 

@@ -1,0 +1,152 @@
+"""The paper job: ``granlog paper`` against its own simulations run alone (issue 18).
+
+Goal: the whole job (simulate, archive, fit Eq. (1) and Eq. (13), compare the laws,
+plot, report) takes at most 1.5x the time of its simulations alone, i.e. ``granlog
+run`` of the same two scenes into their archives. Both are timed in this process,
+alternated so that both see the same load, best of the repeats:
+
+- ``job``: :func:`granlog.studies.paper.reproduce_paper` (what ``granlog paper`` runs),
+  4 seeds, the paper's sizes (quick: ``--quick`` sizes);
+- ``simulations``: ``granlog.run`` + ``granlog.to_netcdf`` of the two scenes of
+  :func:`granlog.studies.paper.paper_setup` (what ``granlog run`` does with them).
+
+The machine is shared: the load average is recorded at the start and the end.
+``granlog bench --only paper [--quick] -o bench-out``; writes ``paper_job.md``,
+``paper_job.json`` and ``paper_job.png`` into ``bench-out/paper``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from granlog.outputs import save_figure, write_text
+
+__all__ = ["main", "GOAL"]
+
+#: goal: job / simulations
+GOAL = 1.5
+
+
+def _simulations(setup, out):
+    import granlog
+
+    t0 = time.perf_counter()
+    for name, scene in (("fig2", setup.fig2), ("fig3", setup.fig3)):
+        granlog.to_netcdf(granlog.run(scene, progress=False), Path(out) / f"{name}-run.nc")
+    return time.perf_counter() - t0
+
+
+_STAGE = re.compile(r"^\[granlog paper\s+([\d.]+) s\] (.*)$")
+
+
+def _job(quick, out):
+    """Wall time of the job, and its stages from the job's own status lines."""
+    from granlog.studies.paper import reproduce_paper
+
+    err = io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stderr(err):  # the status lines carry the stage times
+        reproduce_paper(out, quick=quick, seeds=4, progress=True)
+    wall = time.perf_counter() - t0
+    marks = [(float(m.group(1)), m.group(2)) for m in map(_STAGE.match, err.getvalue()
+                                                          .splitlines()) if m]
+    stages = [{"stage": what.split(":")[0], "seconds": nxt - t}
+              for (t, what), (nxt, _) in zip(marks, marks[1:], strict=False)]
+    return wall, stages
+
+
+def _plot(res, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    ax.bar(["simulations alone\n(granlog run x 2)", "granlog paper"],
+           [res["simulations_s"], res["job_s"]], color=["tab:blue", "tab:orange"])
+    ax.set_ylabel("wall time (s)")
+    ax.set_title(f"job / simulations = {res['ratio']:.2f} (goal <= {GOAL:g})")
+    fig.tight_layout()
+    save_figure(fig, path, dpi=120)
+    plt.close(fig)
+
+
+def _markdown(res):
+    m = res["machine"]
+    q = " --quick" if res["quick"] else ""
+    return "\n".join([
+        "# The paper job against its own simulations",
+        "",
+        f"Command: `granlog bench --only paper{q} -o bench-out`",
+        "",
+        f"Machine: {m['cores']} cores; load average (1, 5, 15 min) at start "
+        f"{', '.join(f'{v:.2f}' for v in m['load_start'])}, at end "
+        f"{', '.join(f'{v:.2f}' for v in m['load_end'])} (shared: wall times are noisy).",
+        "",
+        f"Scenes: {res['scenes']}, 4 seeds. Best of {res['repeats']} alternated repeats.",
+        "",
+        "| what | wall (s) |",
+        "|---|---:|",
+        f"| simulations alone (`granlog run` of both scenes, archives written) | "
+        f"{res['simulations_s']:.2f} |",
+        f"| `granlog paper` (simulate, archive, fit, compare laws, plot, report) | "
+        f"{res['job_s']:.2f} |",
+        f"| ratio | **{res['ratio']:.2f}** (goal <= {GOAL:g}: "
+        f"{'met' if res['ratio'] <= GOAL else 'NOT met'}) |",
+        "",
+        "Stages of the fastest job (from its status lines):",
+        "",
+        "| stage | wall (s) |",
+        "|---|---:|",
+        *[f"| {st['stage']} | {st['seconds']:.2f} |" for st in res["stages"]],
+        "",
+    ])
+
+
+def main(out_dir, quick=False):
+    """Time the job and its simulations; write paper_job.md/json/png into ``out_dir``."""
+    from granlog.studies.paper import paper_setup
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    load_start = os.getloadavg()
+    setup = paper_setup(quick=quick, seeds=4)
+    repeats = 2
+    sims, jobs, stages = [], [], []
+    with tempfile.TemporaryDirectory(prefix="granlog-paper-") as tmp:
+        _simulations(setup, tmp)  # warm: compiled kernels, imports
+        for k in range(repeats):
+            sims.append(_simulations(setup, tmp))
+            wall, st = _job(quick, Path(tmp) / f"job{k}")
+            jobs.append(wall)
+            stages.append(st)
+    scenes = (f"fig2 L = {setup.fig2.L}, t to {setup.fig2.t_max:g}; fig3 L = {setup.fig3.L}, "
+              f"t to {max(setup.fig3_times):g}")
+    res = {"machine": {"cores": os.cpu_count(), "load_start": load_start,
+                       "load_end": os.getloadavg()},
+           "quick": quick, "repeats": repeats, "scenes": scenes,
+           "simulations_all_s": sims, "job_all_s": jobs,
+           "simulations_s": min(sims), "job_s": min(jobs), "ratio": min(jobs) / min(sims),
+           "stages": stages[int(np.argmin(jobs))]}
+    write_text(out / "paper_job.md", _markdown(res))
+    write_text(out / "paper_job.json", json.dumps(res, indent=2, default=float))
+    _plot(res, out / "paper_job.png")
+    res["summary"] = (f"granlog paper {res['job_s']:.1f} s = {res['ratio']:.2f} x its "
+                      f"simulations alone ({res['simulations_s']:.1f} s; goal <= {GOAL:g}); "
+                      f"load {load_start[0]:.1f} -> {res['machine']['load_end'][0]:.1f}")
+    return res
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(main(sys.argv[1] if len(sys.argv) > 1 else "bench-out/paper",
+               quick="--quick" in sys.argv)["summary"])
