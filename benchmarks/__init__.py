@@ -27,6 +27,7 @@ BENCHMARKS = {
     "levels": ".levels",
     "paper": ".paper_job",
     "small-sweep": ".small_sweep",
+    "calibration": ".calibration",
 }
 
 

@@ -18,13 +18,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import re
 from collections.abc import Iterator
 from typing import Any
 
 MARKERS = ("api", "cli", "scene-fields", "bundled-scenes")
 
 #: width of the rendered --help text (argparse reads COLUMNS)
-HELP_WIDTH = 88
+HELP_WIDTH = 78
 
 
 # ----------------------------------------------------------------------------- API
@@ -122,16 +123,29 @@ def _default(value: Any) -> str:
 
 
 def scene_reference() -> str:
-    """Markdown: the table of every scene field (type, default, allowed, sweepable)."""
+    """Markdown: every scene field, a summary table and then one section per field.
+
+    The table has a row per field (type, default, sweepable; the name links to the
+    field's section); each section gives the meaning and the allowed values.
+    """
     from granlog.fields import SCENE_FIELDS
 
-    rows = ["| field | type | default | allowed | sweepable | meaning |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| field | type | default | sweepable |", "|---|---|---|---|"]
     for f in SCENE_FIELDS:
-        rows.append(f"| `{f.name}` | {_cell(f.type_text)} | {_cell(_default(f.default))} | "
-                    f"{_cell(f.allowed) or 'any'} | {'yes' if f.sweepable else 'no'} | "
-                    f"{_cell(f.doc)} |")
-    return "\n".join(rows) + "\n"
+        rows.append(f"| [`{f.name}`](#{_anchor(f.name)}) | {_cell(f.type_text)} | "
+                    f"{_cell(_default(f.default))} | {'yes' if f.sweepable else 'no'} |")
+    parts = ["\n".join(rows), ""]
+    for f in SCENE_FIELDS:
+        parts += [f"### `{f.name}` {{#{_anchor(f.name)}}}", "", f"{f.doc[0].upper()}{f.doc[1:]}.",
+                  "",
+                  f"- type: {f.type_text}; default: {_default(f.default)}; "
+                  f"sweepable: {'yes' if f.sweepable else 'no'}",
+                  f"- allowed: {f.allowed or 'any'}", ""]
+    return "\n".join(parts)
+
+
+def _anchor(name: str) -> str:
+    return "field-" + name.lower().replace("_", "-")
 
 
 def _first_sentence(text: str) -> str:
@@ -176,6 +190,36 @@ def fill(markdown: str) -> str:
     return "\n".join(lines)
 
 
+#: a Sphinx role left in a docstring, as Markdown renders it: :func:<code>~a.b</code>
+_ROLE = re.compile(r":(?:class|func|meth|mod|data|attr|exc|obj):<code>(~?)([\w.]+)</code>")
+
+
+def roles_to_code(html: str) -> str:
+    """Sphinx roles of the numpydoc docstrings as code, linked when the name is public.
+
+    ``:func:`granlog.fit_knight``` becomes a link to that entry of the API page (the
+    docstrings are rendered there only);
+    ``:class:`~granlog.fit.FitError``` becomes ``FitError`` (the ``~`` form shows the
+    last component, as in Sphinx); other names stay as code.
+    """
+    targets = {name: _api_target(name) for name in api_names()}
+
+    def sub(m: re.Match[str]) -> str:
+        name = m.group(2)
+        shown = name.rsplit(".", 1)[-1] if m.group(1) else name
+        public = name.removeprefix("granlog.")
+        if public in targets:
+            return f'<a href="#{targets[public]}"><code>{shown}</code></a>'
+        return f"<code>{shown}</code>"
+
+    return _ROLE.sub(sub, html)
+
+
 def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
     """MkDocs event: fill the markers of a page."""
     return fill(markdown) if "<!-- granlog:" in markdown else markdown
+
+
+def on_page_content(html: str, page: Any, config: Any, files: Any) -> str:
+    """MkDocs event: the Sphinx roles of the docstrings on the API page."""
+    return roles_to_code(html) if 'class="doc doc-' in html else html
