@@ -16,10 +16,13 @@ from typing import Any
 
 import xarray as xr
 
+from . import cf
 from .errors import ArchiveError
 from .outputs import atomic_write
+from .upgrade import upgrade
 
-__all__ = ["to_netcdf", "open_archive", "ArchiveError", "REQUIRED_VARIABLES", "NETCDF_LOCK"]
+__all__ = ["to_netcdf", "open_archive", "read_archive", "ArchiveError", "REQUIRED_VARIABLES",
+           "NETCDF_LOCK"]
 
 #: Serialises granlog's NetCDF reads and writes within a process: netCDF4 >= 1.6.1 is not
 #: thread-safe, even on different files (pydata/xarray#7079, #9125), and sweep tasks run
@@ -35,23 +38,27 @@ REQUIRED_VARIABLES: dict[str, tuple[str, ...]] = {
 }
 
 
-def _encoding(ds: xr.Dataset, complevel: int) -> dict[Hashable, dict[str, Any]]:
-    enc: dict[Hashable, dict[str, Any]] = {}
-
+def _encoding(ds: xr.Dataset, complevel: int,
+              cf_enc: dict[Hashable, dict[str, Any]]) -> dict[Hashable, dict[str, Any]]:
+    enc: dict[Hashable, dict[str, Any]] = {k: dict(v) for k, v in cf_enc.items()}
+    batch = {"seed", *str(ds.attrs.get("sweep_dims", "")).split()}  # a chunk per member/seed
     for name, var in ds.variables.items():
         if var.dtype.kind in "OUS" or var.ndim == 0:
             continue
-        batch = {"seed", *ds.attrs.get("sweep_dims", "").split()}  # one chunk per member/seed
         chunks = tuple(1 if d in batch else n for d, n in zip(var.dims, var.shape, strict=True))
-        enc[name] = {"zlib": complevel > 0, "complevel": complevel, "chunksizes": chunks}
-        if name in ds.coords:
-            enc[name].pop("chunksizes")
+        enc.setdefault(name, {}).update(zlib=complevel > 0, complevel=complevel)
+        if name not in ds.coords:
+            enc[name]["chunksizes"] = chunks
     return enc
 
 
 def to_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], *, complevel: int = 4,
               inputs: Iterable[str | os.PathLike[str] | None] = ()) -> Path:
     """Write ``ds`` to ``path`` atomically (temporary file in the same folder, then rename).
+
+    The file holds the CF encoding of :func:`granlog.cf.encode` (booleans as CF flags,
+    string coordinates as character arrays, no ``_FillValue`` on coordinates, missing
+    CF global attributes filled in); :func:`open_archive` undoes it.
 
     The output policy of :mod:`granlog.outputs` applies: an existing path must be a
     regular file (a symbolic link is written through), the folder must be writable, and
@@ -73,18 +80,24 @@ def to_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], *, complevel: int = 
     OutputError
         The path may not be written, or writing failed (one line; nothing is lost).
     """
-    encoding = _encoding(ds, complevel)
+    filed, cf_enc = cf.encode(ds)
+    encoding = _encoding(filed, complevel, cf_enc)
 
     def write(tmp: Path) -> None:
         with NETCDF_LOCK:
-            ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
+            filed.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
 
     return atomic_write(path, write, inputs=inputs, what="archive")
 
 
 def open_archive(path: str | os.PathLike[str], *, kind: str | None = None,
                  chunks: dict[str, Any] | None = None) -> xr.Dataset:
-    """Open a granlog archive.
+    """Open a granlog archive (NetCDF file or Zarr store), in the current layout.
+
+    An archive of an older format (granlog 0.1 wrote format 1, without
+    ``granlog_format``) is upgraded in memory (:func:`granlog.upgrade.upgrade`: renamed
+    attributes, flags, new variables filled or marked; one ``history`` line says so);
+    the data read back unchanged.
 
     Parameters
     ----------
@@ -101,8 +114,22 @@ def open_archive(path: str | os.PathLike[str], *, kind: str | None = None,
     ArchiveError
         Empty, truncated or damaged file, a file that is not NetCDF (checked from its
         first bytes), a NetCDF file not written by granlog (no ``granlog_version``), an
-        archive of another kind, or a required variable missing or with the wrong dims.
-        The message names the file and the problem.
+        archive of another kind or of a newer format than this version reads, or a
+        required variable missing or with the wrong dims. The message names the file
+        and the problem.
+    """
+    return read_archive(path, kind=kind, chunks=chunks)[0]
+
+
+def read_archive(path: str | os.PathLike[str], *, kind: str | None = None,
+                 chunks: dict[str, Any] | None = None) -> tuple[xr.Dataset, list[str]]:
+    """:func:`open_archive`, and what the upgrade to the current format changed.
+
+    Returns
+    -------
+    (xarray.Dataset, list of str)
+        The archive in the current layout and one line per change (empty when the
+        archive is of the current format).
     """
     path = Path(path)
     if not path.exists():
@@ -124,11 +151,14 @@ def open_archive(path: str | os.PathLike[str], *, kind: str | None = None,
             f"{type(exc).__name__}: {exc}"
         ) from None
     try:
+        ds = cf.decode(ds)
+        _check_granlog(ds, path)
+        ds, changes = upgrade(ds, where=f"archive {path}")
         _check_contents(ds, path, kind)
     except ArchiveError:
         ds.close()
         raise
-    return ds
+    return ds, changes
 
 
 #: First bytes of the NetCDF formats: classic / 64-bit offset / CDF-5, and NetCDF-4 (HDF5).
@@ -154,13 +184,15 @@ _RUN_DIMS: dict[str, tuple[str, ...]] = {
 }
 
 
-def _check_contents(ds: xr.Dataset, path: Path, kind: str | None) -> None:
-
+def _check_granlog(ds: xr.Dataset, path: Path) -> None:
     if "granlog_version" not in ds.attrs:
         raise ArchiveError(
             f"archive {path}: not a granlog archive (no 'granlog_version' attribute; "
             "written by another program?)"
         )
+
+
+def _check_contents(ds: xr.Dataset, path: Path, kind: str | None) -> None:
     found = ds.attrs.get("granlog_kind", "run")
     if kind is not None and found != kind:
         raise ArchiveError(f"archive {path}: holds a {found!r} archive, expected {kind!r}")

@@ -56,6 +56,7 @@ COMMANDS = {
     "bench": "granlog.commands.bench",
     "scenes": "granlog.commands.scenes",
     "study": "granlog.commands.study",
+    "upgrade": "granlog.commands.upgrade",
 }
 
 #: Errors a user causes (exit 2): bad input, paths, archives, schedulers, and the

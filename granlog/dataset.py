@@ -3,12 +3,12 @@
 dims ``seed``, ``time``, ``z``; variables ``density``, ``H``, ``mass``, ``interface``,
 ``gap``, ``rho`` (only with profiles), ``t_origin`` (origin = "gap"), ``rho_last`` and
 ``t_last`` (the state to resume from); attrs: every scene field, ``solver``,
-``granlog_version``, ``scene_toml``, ``Conventions``, ``history``.
+``scene_toml``, ``history`` and the CF and granlog global attributes of
+:func:`granlog.cf.global_attrs` (``title``, ``source``, ``granlog_format``, ...).
 """
 
 from __future__ import annotations
 
-import datetime as _dt
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -16,13 +16,13 @@ import numpy as np
 import numpy.typing as npt
 import xarray as xr
 
-from ._version import __version__
+from .cf import global_attrs, history_line
 
 if TYPE_CHECKING:
     from .scene import Scene
     from .solvers.base import SolverResult
 
-__all__ = ["to_dataset", "scene_attrs", "attr_value", "VARIABLE_META"]
+__all__ = ["to_dataset", "scene_attrs", "attr_value", "schedule_text", "VARIABLE_META"]
 
 #: long_name and units of every variable granlog writes.
 VARIABLE_META: dict[str, tuple[str, str]] = {
@@ -41,8 +41,24 @@ VARIABLE_META: dict[str, tuple[str, str]] = {
 }
 
 
+def schedule_text(schedule: Sequence[dict[str, Any]] | None) -> str:
+    """A schedule as readable text: ``"t = 5000: gamma = 0.5; t = 20000: gamma = 1.5, D = 0.8"``.
+
+    ``"none"`` without a schedule; the full entries are in ``scene_toml``.
+    """
+    if not schedule:
+        return "none"
+    parts = []
+    for e in schedule:
+        values = ", ".join(f"{k} = {e[k]!r}" for k in ("gamma", "D") if k in e)
+        parts.append(f"t = {e['t']!r}: {values}")
+    return "; ".join(parts)
+
+
 def attr_value(v: Any) -> Any:
     """A NetCDF-safe attribute value (no bool, None, dict or nested lists)."""
+    if isinstance(v, list) and v and all(isinstance(e, dict) and "t" in e for e in v):
+        return schedule_text(v)  # a schedule: list of {t, gamma?, D?}
     if isinstance(v, bool | np.bool_):
         return np.int8(v)
     if v is None:
@@ -61,9 +77,7 @@ def scene_attrs(scene: Scene) -> dict[str, Any]:
     """Dataset attributes that record the scene: every field (NetCDF-safe) and its TOML."""
     attrs = {k: attr_value(v) for k, v in scene.to_dict().items()}
     attrs["scene_toml"] = scene.to_toml()
-    attrs["granlog_version"] = __version__
-    attrs["granlog_kind"] = "run"
-    attrs["Conventions"] = "CF-1.8"
+    attrs.update(global_attrs("sweep" if scene.sweep else "run", f"solver {scene.solver}"))
     return attrs
 
 
@@ -117,8 +131,8 @@ def to_dataset(result: SolverResult, scene: Scene, seeds: Sequence[int], *,
         data[name] = xr.Variable(dims, arr, meta)
     attrs = scene_attrs(scene)
     attrs["solver"] = solver or scene.solver
+    attrs["source"] = global_attrs("run", f"solver {attrs['solver']}")["source"]
     for k, v in result.attrs.items():
         attrs[f"solver_{k}" if not k.startswith("solver") else k] = attr_value(v)
-    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    attrs["history"] = history or f"{stamp} granlog {__version__}: run ({attrs['solver']})"
+    attrs["history"] = history or history_line(f"run ({attrs['solver']})")
     return xr.Dataset(data, coords=coords, attrs=attrs)

@@ -34,7 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("granlog.fields", "granlog.grid", "granlog.scenes", "granlog.scene"),
     ("granlog.kernels",),
     ("granlog.solvers",),
-    ("granlog.dataset", "granlog.archive"),
+    ("granlog.cf", "granlog.dataset", "granlog.upgrade", "granlog.archive"),
     ("granlog.engine",),
     ("granlog.fit",),
     ("granlog.sweep",),

@@ -69,3 +69,70 @@ def test_missing_truncated_foreign(run_ds, tmp_path):
         open_archive(part)
     with pytest.raises(ArchiveError, match="expected 'fit_knight'"):
         open_archive(good, kind="fit_knight")
+
+
+# ------------------------------------------------------------------ CF layout (issue 14)
+def test_cf_global_attributes(run_ds):
+    a = run_ds.attrs
+    assert a["title"] and a["institution"] == "" and "Peng" in a["references"]
+    assert a["source"] == f"granlog {granlog.__version__}, solver map"
+    assert a["Conventions"] == "CF-1.11" and int(a["granlog_format"]) == 2
+
+
+def test_file_holds_cf_flags_char_labels_and_no_coordinate_fill(run_ds, tmp_path):
+    import netCDF4
+
+    fits = granlog.fit_knight(run_ds)
+    path = to_netcdf(fits, tmp_path / "k.nc")
+    with netCDF4.Dataset(path) as nc:
+        ok = nc["success"]
+        assert ok.dtype == np.int8 and list(ok.flag_values) == [0, 1]
+        assert ok.flag_meanings == "false true" and "dtype" not in ok.ncattrs()
+        assert nc["param"].dtype == "S1" and nc["param"].ndim == 2  # a CF label variable
+        assert "_FillValue" not in nc["seed"].ncattrs()
+        assert "units" not in nc["message"].ncattrs()
+    back = open_archive(path)
+    xr.testing.assert_identical(back, fits)
+    assert back["success"].dtype == bool
+    assert back.sel(param="G")["value"].shape == (2,)
+    with netCDF4.Dataset(to_netcdf(run_ds, tmp_path / "r.nc")) as nc:
+        assert "_FillValue" not in nc["time"].ncattrs()
+
+
+def test_length_one_list_attributes_round_trip(tmp_path):
+    ds = granlog.run(Scene(L=16, seeds=[7], times=[0.0, 5.0]), progress=False)
+    back = open_archive(to_netcdf(ds, tmp_path / "one.nc"))
+    assert list(back.attrs["seeds"]) == [7] and list(back.attrs["times"]) == [0.0, 5.0]
+    ds = granlog.run(Scene(L=16, seeds=[7], times=[5.0]), progress=False)
+    back = open_archive(to_netcdf(ds, tmp_path / "one_t.nc"))
+    assert isinstance(back.attrs["seeds"], np.ndarray) and back.attrs["seeds"].shape == (1,)
+    assert isinstance(back.attrs["times"], np.ndarray) and back.attrs["times"].shape == (1,)
+    xr.testing.assert_identical(back, ds)
+    assert "granlog_list_attrs" not in back.attrs
+
+
+def test_fit_appends_its_line_to_the_run_history(run_ds):
+    fits = granlog.fit_knight(run_ds)
+    lines = fits.attrs["history"].splitlines()
+    assert lines[:-1] == run_ds.attrs["history"].splitlines()
+    assert "fit knight (Eq. (1))" in lines[-1]
+    cmp = granlog.compare_laws(run_ds, laws=["knight", "power"])
+    assert cmp.attrs["history"].splitlines()[0] == run_ds.attrs["history"]
+    assert "compare" in cmp.attrs["history"].splitlines()[-1]
+
+
+def test_sweep_attributes_do_not_clash_with_coordinates():
+    ds = granlog.run(Scene(L=16, seeds=2, t_max=50, n_times=4,
+                           sweep={"gamma": [1.0, 2.0], "D": [0.5]}), progress=False)
+    assert "gamma" not in ds.attrs and "D" not in ds.attrs
+    assert list(ds.attrs["sweep_gamma"]) == [1.0, 2.0] and list(ds.attrs["sweep_D"]) == [0.5]
+    assert Scene.from_toml(ds.attrs["scene_toml"]).sweep == {"gamma": [1.0, 2.0], "D": [0.5]}
+    assert ds.attrs["title"].startswith("granlog sweep")
+
+
+def test_schedule_attribute_is_readable():
+    ds = granlog.run(Scene(L=16, seeds=1, t_max=100, n_times=4, schedule=[
+        {"t": 20.0, "gamma": 0.5}, {"t": 60.0, "gamma": 1.5, "D": 0.8}]), progress=False)
+    assert ds.attrs["schedule"] == "t = 20.0: gamma = 0.5; t = 60.0: gamma = 1.5, D = 0.8"
+    assert granlog.run(Scene(L=16, t_max=10, n_times=2), progress=False).attrs[
+        "schedule"] == "none"

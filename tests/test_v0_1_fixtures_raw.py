@@ -27,6 +27,7 @@ ARCHIVES = {
     "run_profiles.nc": "run",
     "run_gap.nc": "run",
     "run_ode.nc": "run",
+    "run_cont.nc": "run",
     "sweep.nc": "run",
     "fit_knight.nc": "fit_knight",
     "fit_profile.nc": "fit_profile",
@@ -34,7 +35,8 @@ ARCHIVES = {
     "compare_profiles.nc": "compare",
 }
 #: The scene files the runs were made from.
-SCENES = ("run.toml", "run_profiles.toml", "run_gap.toml", "run_ode.toml", "sweep.toml")
+SCENES = ("run.toml", "run_profiles.toml", "run_gap.toml", "run_ode.toml", "run_cont.toml",
+          "sweep.toml")
 #: Variables each kind of 0.1 archive holds (``granlog.archive.REQUIRED_VARIABLES`` of 0.1).
 REQUIRED = {
     "run": ("density", "H", "mass", "interface", "gap"),

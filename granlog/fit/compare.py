@@ -42,7 +42,9 @@ import numpy as np
 import numpy.typing as npt
 import xarray as xr
 
+from ..cf import COORD_META
 from ..errors import SceneError
+from .attrs import fit_globals
 from .core import Errors, FloatArray, Refine, Separable, fit_along, refine_separable
 from .laws import (
     EXTRA_PARAMETERS,
@@ -437,8 +439,6 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
         ``verdict_bic``), the laws' expressions. Computed (not lazy): the verdict
         needs the numbers.
     """
-    from .._version import __version__
-    from .attrs import SOURCE_ATTRS
 
     laws = list(RELAXATION_LAWS if laws is None else ([laws] if isinstance(laws, str)
                                                        else laws))
@@ -467,8 +467,6 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
     res = _verdict(res, ensemble_dim)
     res = _endpoints(res)
     attrs = {
-        "granlog_kind": "compare",
-        "granlog_version": __version__,
         "compare_kind": kind,
         "variable": variable,
         "laws": " ".join(laws),
@@ -478,20 +476,22 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
         "projection": ("separable laws started from their variable-projection solution"
                        if projection else "every law started from its guess"),
         "ensemble_dim": ensemble_dim,
-        "Conventions": "CF-1.8",
     }
     for n in laws:
         law = get_law(n)
         attrs[f"law_{n}"] = f"{law.equation}: {law.expression}"
     attrs.update(wattrs)
-    attrs["source_path"] = str(ds.encoding.get("source", "none"))
-    for key in SOURCE_ATTRS:
-        if key in ds.attrs:
-            attrs[f"source_{key}"] = ds.attrs[key]
+    glob = fit_globals("compare", ds, f"compare {kind} laws {' '.join(laws)}")
+    attrs = {**glob, **attrs}
     for key in ("L", "gamma", "D", "mobility", "origin", "gap_threshold", "solver"):
         if key in ds.attrs:
             attrs[f"source_{key}"] = ds.attrs[key]
     res.attrs = attrs
+    for name, (long_name, units) in COORD_META.items():
+        if name in res.coords:
+            res[name].attrs.setdefault("long_name", long_name)
+            if units:
+                res[name].attrs.setdefault("units", units)
     res.attrs["verdict_aic"] = verdict_text(res, "aic")
     res.attrs["verdict_bic"] = verdict_text(res, "bic")
     return res

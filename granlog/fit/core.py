@@ -40,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 import xarray as xr
 
+from ..cf import COORD_META
 from ..errors import FitError, SceneError
 from .identify import identification
 
@@ -688,13 +689,17 @@ def fit_along(y: xr.DataArray, model: Any, *, dim: str, x: xr.DataArray | None =
     data["report"] = texts.isel(text=1, drop=True)
     if endpoint:
         data["endpoint"] = ends
-    ds = xr.Dataset(data).assign_coords(param=("param", names), param2=("param2", names))
+    ds = xr.Dataset(data).assign_coords(
+        param=("param", names, {"long_name": COORD_META["param"][0]}),
+        param2=("param2", names, {"long_name": COORD_META["param2"][0]}))
     for name, (long_name, units) in _META.items():
         if name not in ds:
             continue
         ds[name].attrs["long_name"] = long_name
         if units is not None:
             ds[name].attrs["units"] = units
+        elif ds[name].dtype.kind in "OUS":  # text has no units (not the data's "1")
+            ds[name].attrs.pop("units", None)
     # drop coordinates of the fitted dimension that leaked through (none expected)
     ds = ds.drop_vars([c for c in ds.coords if dim in ds[c].dims], errors="ignore")
     if errors == "raise":

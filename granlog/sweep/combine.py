@@ -13,7 +13,6 @@ so that the archive is written one block at a time instead of holding the whole 
 
 from __future__ import annotations
 
-import datetime as _dt
 from collections.abc import Collection, Hashable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -26,8 +25,8 @@ import numpy as np
 import numpy.typing as npt
 import xarray as xr
 
-from .._version import __version__
 from ..archive import NETCDF_LOCK
+from ..cf import history_line
 from ..dataset import VARIABLE_META, attr_value, scene_attrs
 from ..errors import ExecutionError
 from ..grid import format_values
@@ -49,7 +48,7 @@ SWEEP_META: dict[str, tuple[str, str]] = {
     "gamma": ("tapping parameter gamma of the mobility", "1"),
     "D": ("rate constant D", "1"),
     "L": ("number of lattice sites L", "1"),
-    "mobility": ("mobility law", ""),
+    "mobility": ("mobility law", ""),  # a string coordinate: no units
     "low": ("lower bound of the uniform initial densities", "1"),
     "high": ("upper bound of the uniform initial densities", "1"),
     "gap_threshold": ("gap that starts the clock (origin = gap)", "1"),
@@ -179,7 +178,8 @@ def combine(plan: SweepPlan, records: Mapping[str, TaskRecord], parts: Mapping[s
         arr = (np.asarray(vals, dtype=object) if d == "mobility"
                else np.asarray(vals, dtype=np.int64 if d == "L" else np.float64))
         long_name, units = SWEEP_META[d]
-        coords[d] = xr.Variable((d,), arr, {"long_name": long_name, "units": units})
+        coords[d] = xr.Variable((d,), arr, {"long_name": long_name, **(
+            {"units": units} if units else {})})
     coords["seed"] = xr.Variable(("seed",), seeds, _meta("seed"))
     coords["time"] = xr.Variable(("time",), time_values, time_attrs)
     coords["z"] = xr.Variable(("z",), np.arange(1, L_max + 1, dtype=np.int64), _meta("z"))
@@ -192,9 +192,10 @@ def combine(plan: SweepPlan, records: Mapping[str, TaskRecord], parts: Mapping[s
             "long_name": "why the sweep member failed (empty when ok)"})
 
     attrs = scene_attrs(scene)
-    for d in dims:
+    for d in dims:  # the swept lists under names that do not clash with the coordinates
         vals = plan.coords[d]
-        attrs[d] = ", ".join(vals) if d == "mobility" else attr_value(list(vals))
+        attrs.pop(d, None)
+        attrs[f"sweep_{d}"] = ", ".join(vals) if d == "mobility" else attr_value(list(vals))
     attrs["solver"] = scene.solver
     ups: list[Any] = [r.attrs.get("solver_site_updates") for r in records.values() if r.ok]
 
@@ -202,10 +203,9 @@ def combine(plan: SweepPlan, records: Mapping[str, TaskRecord], parts: Mapping[s
         attrs["solver_site_updates"] = int(sum(int(v) for v in ups))
     if dims:
         attrs["sweep_dims"] = " ".join(dims)
-    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    attrs["history"] = (f"{stamp} granlog {__version__}: sweep of {len(plan.members)} "
-                        f"member(s), {len(plan.tasks)} task(s) ({scene.solver})"
-                        + (f"; {history}" if history else ""))
+    attrs["history"] = history_line(f"sweep of {len(plan.members)} member(s), "
+                                    f"{len(plan.tasks)} task(s) ({scene.solver})"
+                                    + (f"; {history}" if history else ""))
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

@@ -16,6 +16,10 @@ How to regenerate them (only if they are lost, and only with granlog 0.1.0)::
     .venv/bin/python /PATH/TO/THIS/CHECKOUT/tests/data/make_v0_1_fixtures.py \\
         --out /PATH/TO/THIS/CHECKOUT/tests/data/v0_1 --overwrite
 
+A fixture added to ``SCENES``/``STEPS`` later is written, still with granlog 0.1.0 and
+without touching the others, by ``--add`` (instead of ``--overwrite``): it runs only
+the steps whose files are not in ``MANIFEST.json`` and adds them to it.
+
 The script refuses to run unless ``granlog.__version__ == "0.1.0"``, and refuses to
 overwrite existing archives without ``--overwrite``. It uses only the public 0.1 API and
 CLI: the archives are written by ``python -m granlog.cli run | fit | compare`` (run in
@@ -25,7 +29,8 @@ checked with ``granlog.open_archive``. It writes into the output folder:
 - the scene files ``run.toml``, ``run_profiles.toml``, ``run_gap.toml``,
   ``run_ode.toml``, ``sweep.toml`` (text below, written as is);
 - ``run.nc``, ``run_profiles.nc``, ``run_gap.nc``, ``run_ode.nc``, ``sweep.nc``
-  (``granlog_kind = "run"``);
+  (``granlog_kind = "run"``), and ``run_cont.nc``: ``run.nc`` continued by 0.1
+  (``--start-from``), added later with ``--add`` (below);
 - ``fit_knight.nc`` (``"fit_knight"``) and ``fit_profile.nc`` (``"fit_profile"``),
   from ``granlog fit run_profiles.nc``;
 - ``compare.nc`` and ``compare_profiles.nc`` (``"compare"``), from
@@ -110,6 +115,20 @@ n_times = 20
 origin = "start"
 solver = "ode"
 """,
+    "run_cont": """\
+# granlog 0.1.0 fixture: run.nc continued (granlog run run_cont.toml --start-from run.nc):
+# the same scene up to t = 30000; the outputs are the times of this scene beyond the
+# archive's t_last = 10000. The reference for "continuing a 0.1 run with a later granlog
+# gives the numbers 0.1 gives".
+name = "v0_1-run-cont"
+L = 48
+gamma = 1.0
+D = 1.0
+t_max = 30000.0
+n_times = 30
+origin = "start"
+solver = "map"
+""",
     "sweep": """\
 # granlog 0.1.0 fixture: a 2 x 2 sweep over gamma and D (map), dims (gamma, D, seed, time).
 # The member gamma = 3.0, D = 1.0 is above the stability bound of the map
@@ -142,6 +161,8 @@ STEPS = [
      {"run_gap.nc": ("run", "run_gap.nc")}),
     (["run", "run_ode.toml", "-o", "run_ode.nc", "--no-progress"], 0,
      {"run_ode.nc": ("run", "run_ode.nc")}),
+    (["run", "run_cont.toml", "-o", "run_cont.nc", "--start-from", "run.nc",
+      "--no-progress"], 0, {"run_cont.nc": ("run", "run_cont.nc")}),
     # exit status 1: one sweep member fails (on purpose)
     (["run", "sweep.toml", "-o", "sweep.nc", "--scheduler", "threads", "--no-progress"], 1,
      {"sweep.nc": ("run", "sweep.nc")}),
@@ -321,6 +342,45 @@ def git_describe(granlog, *args):
     return proc.stdout.strip()
 
 
+def add_missing(granlog, out):
+    """Write the scenes and run the steps whose files are not in the manifest yet.
+
+    Parameters
+    ----------
+    granlog : module
+        The checked granlog 0.1.0.
+    out : Path
+        The fixtures folder (with its ``MANIFEST.json``).
+    """
+    manifest = json.loads((out / "MANIFEST.json").read_text())
+    files = manifest["files"]
+    new = {}
+    for name, text in SCENES.items():
+        if f"{name}.toml" not in files:
+            (out / f"{name}.toml").write_text(text)
+            new[f"{name}.toml"] = {
+                "kind": "scene", "command": f"written by make_v0_1_fixtures.py (SCENES[{name!r}])"}
+    kinds = {}
+    for cli_args, expect, outputs in STEPS:
+        if all(kept in files for kept in outputs):
+            continue
+        command = run_cli(cli_args, out, expect, granlog)
+        for kept, (kind, written) in outputs.items():
+            if written != kept:
+                (out / written).replace(out / kept)
+            new[kept] = {"kind": kind, "command": command}
+            kinds[kept] = kind
+    for name, kind in kinds.items():
+        granlog.open_archive(out / name, kind=kind).close()
+    for name, entry in new.items():
+        entry["granlog_version"] = granlog.__version__
+        entry["bytes"] = (out / name).stat().st_size
+        entry["sha256"] = sha256(out / name)
+    manifest["files"] = dict(sorted({**files, **new}.items()))
+    (out / "MANIFEST.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    print(f"added {', '.join(sorted(new)) or 'nothing'} to {out}")
+
+
 def main(argv=None):
     """Write the fixtures and their manifest.
 
@@ -333,10 +393,16 @@ def main(argv=None):
     p.add_argument("--out", type=Path, default=HERE / "v0_1", help="output folder")
     p.add_argument("--overwrite", action="store_true",
                    help="replace existing fixtures (never with a granlog other than 0.1.0)")
+    p.add_argument("--add", action="store_true",
+                   help="keep the existing fixtures and manifest entries; write only the "
+                        "files of the steps that are not in MANIFEST.json yet (a fixture "
+                        "added later, still by granlog 0.1.0)")
     args = p.parse_args(argv)
     granlog = check_granlog()
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
+    if args.add:
+        return add_missing(granlog, out)
     existing = sorted(f.name for f in out.glob("*.nc"))
     if existing and not args.overwrite:
         raise SystemExit(f"{out} already holds {', '.join(existing)}: the fixtures are "
