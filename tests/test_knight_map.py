@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 import pytest
-import xarray as xr
 from conftest import numpy_map_vec
 
+import granlog
 from granlog.cli import main
 
 P = ("rho_inf", "delta_rho_inf", "G", "tau")
@@ -23,9 +23,8 @@ P = ("rho_inf", "delta_rho_inf", "G", "tau")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("knight-map")
     assert main(["study", "knight-map", "-o", str(out), "--quick", "--no-progress"]) == 0
-    with xr.open_dataset(out / "knight-map.nc") as ds:
-        ds.load()
-    return out, ds
+    # open_archive decodes the CF flags (success, identified) back to booleans
+    return out, granlog.open_archive(out / "knight-map.nc")
 
 
 def test_outputs_and_dims(quick):

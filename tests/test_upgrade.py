@@ -25,7 +25,8 @@ from granlog.upgrade import IDENTIFIED_FROM_V1, archive_format
 DATA = Path(__file__).parent / "data" / "v0_1"
 KINDS = {
     "run.nc": "run", "run_profiles.nc": "run", "run_gap.nc": "run", "run_ode.nc": "run",
-    "run_cont.nc": "run", "sweep.nc": "run", "fit_knight.nc": "fit_knight", "fit_profile.nc": "fit_profile",
+    "run_cont.nc": "run", "sweep.nc": "run", "fit_knight.nc": "fit_knight",
+    "fit_profile.nc": "fit_profile",
     "compare.nc": "compare", "compare_profiles.nc": "compare",
 }
 #: 0.1 attributes that the upgrade changes on purpose (the rest must stay as they were).
