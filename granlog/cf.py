@@ -56,6 +56,7 @@ TITLES: dict[str, str] = {
     "fit_profile": "granlog fits of the profile law Eq. (13) to a run",
     "fit": "granlog fits to a run",
     "compare": "granlog comparison of fitted laws on a run",
+    "calibration": "granlog calibration of the lattice model to a measured density curve",
 }
 
 #: Global attribute (in the file only) naming the attributes that hold lists.

@@ -56,6 +56,7 @@ COMMANDS = {
     "bench": "granlog.commands.bench",
     "scenes": "granlog.commands.scenes",
     "study": "granlog.commands.study",
+    "calibrate": "granlog.commands.calibrate",
     "upgrade": "granlog.commands.upgrade",
 }
 

@@ -2,7 +2,7 @@
 
 The checker (installed by the ``test`` extra) runs in-process on small archives of each
 kind: a run with profiles and a gap origin, a run under a schedule, a sweep, Knight and
-profile fits, both comparisons. An archive passes when the checker raises nothing and
+profile fits, both comparisons, a calibration. An archive passes when the checker raises nothing and
 reports no error except the one CF has no correct answer for: a coordinate named
 ``time`` "should have standard_name = 'time'", but granlog's time is dimensionless model
 time (map steps), which the CF standard name ``time`` (a physical time in seconds) does
@@ -44,12 +44,15 @@ def archives(tmp_path_factory):
     sweep = granlog.run(Scene(L=16, seeds=2, t_max=100, n_times=5,
                               sweep={"gamma": [1.0, 3.0], "D": [0.5, 1.0]}), progress=False)
     times = [float(run["time"].values[-4]), float(run["time"].values[-1])]
+    small = Scene(L=16, seeds=1, t_max=1e3, solver="map")
+    measured = run["density"].isel(seed=0).sel(time=slice(1, 1e3)) * 0.999
     made = {
         "run": run, "run_gap": gap, "run_schedule": sched, "sweep": sweep,
         "fit_knight": granlog.fit_knight(run),
         "fit_profile": granlog.fit_profile(run, times=times),
         "compare": granlog.compare_laws(run, laws=["knight", "power"]),
         "compare_profiles": granlog.compare_laws(run, laws=["profile", "step"], times=times),
+        "calibration": granlog.calibrate(measured, small, vary="gamma", progress=False),
     }
     return {k: to_netcdf(ds, out / f"{k}.nc") for k, ds in made.items()}
 
@@ -80,7 +83,7 @@ def check(suite, path):
 
 
 KINDS = ["run", "run_gap", "run_schedule", "sweep", "fit_knight", "fit_profile", "compare",
-         "compare_profiles"]
+         "compare_profiles", "calibration"]
 
 
 @pytest.mark.parametrize("kind", KINDS)

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from importlib.metadata import version
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import xarray as xr
 
 from ..cf import append_history, global_attrs, history_line
+
+if TYPE_CHECKING:
+    import lmfit
+
+    from .registry import Law
 
 __all__ = ["fit_attrs", "fit_globals", "SOURCE_ATTRS"]
 
@@ -47,7 +53,8 @@ def fit_globals(kind: str, ds: xr.Dataset, what: str) -> dict[str, Any]:
     return attrs
 
 
-def fit_attrs(law: Any, ds: xr.Dataset, model: Any, window: dict[str, Any]) -> dict[str, Any]:
+def fit_attrs(law: Law, ds: xr.Dataset, model: lmfit.Model,
+              window: Mapping[str, Any]) -> dict[str, Any]:
     """NetCDF-safe attributes of a fit of ``law`` to run ``ds``.
 
     Parameters
