@@ -25,6 +25,7 @@ _EXPORTS: dict[str, str] = {
     "run": "granlog.api",
     "to_netcdf": "granlog.archive",
     "open_archive": "granlog.archive",
+    "combine_runs": "granlog.runs",
     "get_solver": "granlog.solvers.base",
     "fit_knight": "granlog.fit.knight",
     "fit_profile": "granlog.fit.profile",
@@ -50,6 +51,7 @@ __all__ = [
     "run",
     "to_netcdf",
     "open_archive",
+    "combine_runs",
     "ArchiveError",
     "UnstableRunError",
     "SolverFailure",
@@ -104,5 +106,6 @@ if TYPE_CHECKING:  # the names, for type checkers and IDEs
     from .fit.knight import fit_knight
     from .fit.profile import fit_profile
     from .fit.summary import ensemble_summary
+    from .runs import combine_runs
     from .scene import Scene
     from .solvers.base import get_solver

@@ -19,6 +19,7 @@ import xarray as xr
 from . import cf
 from .errors import ArchiveError
 from .outputs import atomic_write
+from .provenance import check_consistent
 from .upgrade import upgrade
 
 __all__ = ["to_netcdf", "open_archive", "read_archive", "ArchiveError", "REQUIRED_VARIABLES",
@@ -156,6 +157,7 @@ def read_archive(path: str | os.PathLike[str], *, kind: str | None = None,
         _check_granlog(ds, path)
         ds, changes = upgrade(ds, where=f"archive {path}")
         _check_contents(ds, path, kind)
+        check_consistent(ds, f"archive {path}")
     except ArchiveError:
         ds.close()
         raise

@@ -58,6 +58,7 @@ COMMANDS = {
     "study": "granlog.commands.study",
     "calibrate": "granlog.commands.calibrate",
     "upgrade": "granlog.commands.upgrade",
+    "combine": "granlog.commands.combine",
 }
 
 #: Errors a user causes (exit 2): bad input, paths, archives, schedulers, and the

@@ -29,6 +29,7 @@ from .cf import (
 )
 from .dataset import attr_value
 from .errors import ArchiveError, SceneError
+from .provenance import recorded_seeds
 from .scene import Scene
 
 __all__ = ["archive_format", "check_format", "upgrade", "FIT_KINDS"]
@@ -144,6 +145,16 @@ def _from_format_1(ds: xr.Dataset) -> list[str]:
                 if not isinstance(a[key], np.ndarray):
                     a[key] = np.asarray(value)
                     changes.append(f"{key}: restored as the list {value!r} of scene_toml")
+        have = [int(x) for x in np.asarray(ds["seed"].values).ravel()] if "seed" in ds else []
+        if (str(a.get("start_from", "none")) != "none" and have
+                and recorded_seeds(a) != have):
+            # 0.1 recorded the scene's seeds for a continued run, not the archive's it used
+            changes.append(f"seeds: {a.get('seeds')!r} was the scene's, not the seeds of "
+                           f"{a['start_from']} that the run continued; set to {have}")
+            a["seeds"] = np.asarray(have, dtype=np.int64)
+            if scene is not None:
+                a["scene_toml"] = scene.replace(seeds=have).to_toml()
+                changes.append("scene_toml: seeds set to the seeds the data hold")
         for d in dims:  # sweeps: the swept lists under names that do not clash
             if d in a:
                 a[f"sweep_{d}"] = a.pop(d)

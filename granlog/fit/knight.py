@@ -17,6 +17,7 @@ import numpy.typing as npt
 import xarray as xr
 
 from ..errors import SceneError
+from ..provenance import check_consistent
 from .attrs import fit_attrs
 from .core import Errors, fit_along
 from .registry import Law, get_law
@@ -64,6 +65,7 @@ def fit_relaxation(ds: xr.Dataset, law: str | Law = "knight", t_min: float | Non
     xarray.Dataset
         The fit dataset of the data contract (see :func:`fit_knight`).
     """
+    check_consistent(ds, "the run")  # e.g. runs concatenated with xr.open_mfdataset
     law = get_law(law, kind="relaxation")
     variable = variable or law.variable
     if variable not in ds:

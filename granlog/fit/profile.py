@@ -35,6 +35,7 @@ import xarray as xr
 
 from .._checks import check_int
 from ..errors import SceneError
+from ..provenance import check_consistent
 from .attrs import fit_attrs
 from .core import Errors, fit_along
 from .registry import Law, get_law
@@ -115,6 +116,7 @@ def fit_profile(ds: xr.Dataset, times: npt.ArrayLike | None = None, *,
         ``message``, ``report``, the sites fitted ``z_first``, ``z_last`` and the run's
         ``interface``. Lazy when ``ds`` is dask-backed.
     """
+    check_consistent(ds, "the run")  # e.g. runs concatenated with xr.open_mfdataset
     law = get_law(law, kind="profile")
     if law.variable not in ds:
         raise SceneError(
