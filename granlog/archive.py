@@ -8,6 +8,7 @@ with a file that is missing, truncated or not a granlog archive.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import threading
 from collections.abc import Hashable, Iterable
@@ -17,7 +18,7 @@ from typing import Any
 import xarray as xr
 
 from . import cf
-from .errors import ArchiveError
+from .errors import ArchiveError, MissingExtraError
 from .outputs import atomic_write
 from .provenance import check_consistent
 from .upgrade import upgrade
@@ -96,6 +97,10 @@ def open_archive(path: str | os.PathLike[str], *, kind: str | None = None,
                  chunks: dict[str, Any] | None = None) -> xr.Dataset:
     """Open a granlog archive (NetCDF file or Zarr store), in the current layout.
 
+    A Zarr store (a folder, e.g. ``xr.open_dataset("RUN.nc").to_zarr("RUN.zarr")`` or
+    the same on object storage mounted as a folder) needs the ``zarr`` extra; it is
+    read with the same decoding as NetCDF (CF flags, list attributes, upgrade).
+
     An archive of an older format (granlog 0.1 wrote format 1, without
     ``granlog_format``) is upgraded in memory (:func:`granlog.upgrade.upgrade`: renamed
     attributes, flags, new variables filled or marked; one ``history`` line says so);
@@ -136,21 +141,28 @@ def read_archive(path: str | os.PathLike[str], *, kind: str | None = None,
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"archive {path}: no such file")
-    if path.is_dir():
-        raise ArchiveError(f"archive {path}: is a folder, not a NetCDF file")
-    _check_signature(path)
+    zarr = path.is_dir()
+    if zarr and not any((path / m).exists() for m in ZARR_MARKERS):
+        raise ArchiveError(f"archive {path}: is a folder, not a NetCDF file or a Zarr store "
+                           f"(no {' or '.join(ZARR_MARKERS)} in it)")
+    if zarr:
+        _require_zarr(path)
+    else:
+        _check_signature(path)
+    what = "Zarr store" if zarr else "NetCDF file"
     ds = None
     try:
-        ds = xr.open_dataset(path, engine="netcdf4", chunks=chunks)
-        if chunks is None:
-            ds.load()
-            ds.close()
+        with NETCDF_LOCK:
+            ds = xr.open_dataset(path, engine="zarr" if zarr else "netcdf4", chunks=chunks)
+            if chunks is None:
+                ds.load()
+                ds.close()
     except Exception as exc:  # noqa: BLE001 (any failure to decode the file is the file's)
         if ds is not None:
             ds.close()
         raise ArchiveError(
-            f"archive {path}: not a readable NetCDF file (truncated or damaged): "
-            f"{type(exc).__name__}: {exc}"
+            f"archive {path}: not a readable {what} (truncated or damaged): "
+            f"{type(exc).__name__}: {one_line(exc)}"
         ) from None
     try:
         ds = cf.decode(ds)
@@ -162,6 +174,21 @@ def read_archive(path: str | os.PathLike[str], *, kind: str | None = None,
         ds.close()
         raise
     return ds, changes
+
+
+#: Files at the top of a Zarr store (format 2: consolidated or not; format 3).
+ZARR_MARKERS = (".zgroup", ".zmetadata", "zarr.json")
+
+
+def _require_zarr(path: Path) -> None:
+    if importlib.util.find_spec("zarr") is None:
+        raise MissingExtraError(f"archive {path}: a Zarr store; reading it needs the zarr "
+                                "package: pip install 'granlog[zarr]'")
+
+
+def one_line(exc: BaseException) -> str:
+    """The text of ``exc`` on one line."""
+    return "; ".join(p.strip() for p in str(exc).splitlines() if p.strip())
 
 
 #: First bytes of the NetCDF formats: classic / 64-bit offset / CDF-5, and NetCDF-4 (HDF5).

@@ -136,3 +136,43 @@ def test_schedule_attribute_is_readable():
     assert ds.attrs["schedule"] == "t = 20.0: gamma = 0.5; t = 60.0: gamma = 1.5, D = 0.8"
     assert granlog.run(Scene(L=16, t_max=10, n_times=2), progress=False).attrs[
         "schedule"] == "none"
+
+
+# ------------------------------------------------------------------ Zarr stores (issue 14.3)
+@pytest.mark.filterwarnings("ignore:::zarr.*")  # zarr's notes on its format-3 data types
+def test_zarr_store_opens_like_netcdf(run_ds, tmp_path):
+    pytest.importorskip("zarr", reason="the zarr extra (in `all`)")
+    fits = granlog.fit_knight(run_ds)
+    for name, ds in (("run", run_ds), ("fits", fits)):
+        nc = to_netcdf(ds, tmp_path / f"{name}.nc")
+        # a copy of the file as plain xarray reads it (CF flags, list marker and all),
+        # chunked along seed like the NetCDF file
+        with xr.open_dataset(nc, engine="netcdf4") as raw:
+            raw.load().chunk({"seed": 1}).to_zarr(tmp_path / f"{name}.zarr", mode="w")
+        back = open_archive(tmp_path / f"{name}.zarr")
+        xr.testing.assert_identical(back, ds)
+        lazy = open_archive(tmp_path / f"{name}.zarr", chunks={"seed": 1})
+        assert lazy[next(iter(ds.data_vars))].chunks is not None
+        xr.testing.assert_identical(lazy.compute(), ds)
+    assert open_archive(tmp_path / "fits.zarr").sel(param="G")["success"].dtype == bool
+
+
+@pytest.mark.filterwarnings("ignore:::zarr.*")
+def test_zarr_of_a_0_1_archive_and_not_a_store(tmp_path):
+    pytest.importorskip("zarr", reason="the zarr extra (in `all`)")
+    from pathlib import Path
+
+    old = Path(__file__).parent / "data" / "v0_1" / "run_ode.nc"
+    with xr.open_dataset(old, engine="netcdf4") as raw:
+        raw.load().to_zarr(tmp_path / "old.zarr", mode="w")
+    ds = open_archive(tmp_path / "old.zarr", kind="run")
+    xr.testing.assert_identical(ds, open_archive(old))
+    (tmp_path / "plain").mkdir()
+    with pytest.raises(ArchiveError, match="is a folder, not a NetCDF file or a Zarr store"):
+        open_archive(tmp_path / "plain")
+
+
+def test_netcdf_opens_lazily(run_ds, tmp_path):
+    lazy = open_archive(to_netcdf(run_ds, tmp_path / "r.nc"), chunks={"seed": 1})
+    assert lazy["rho"].chunks is not None
+    xr.testing.assert_identical(lazy.compute(), run_ds)

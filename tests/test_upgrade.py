@@ -70,8 +70,10 @@ def test_every_value_reads_back_unchanged(name):
     ds = open_archive(DATA / name)
     for var in raw.variables:
         _same_values(raw[var].variable, ds[var].variable)
+    # 0.1 recorded the scene's seeds for the continued run (not the data's): fixed
+    changed = CHANGED | ({"scene_toml"} if name == "run_cont.nc" else set())
     for key, value in raw.attrs.items():
-        if key in CHANGED:
+        if key in changed:
             continue
         assert key in ds.attrs, key
         np.testing.assert_array_equal(ds.attrs[key], value)
@@ -91,6 +93,10 @@ def test_renamed_and_restored_attributes():
     three = open_archive(DATA / "run.nc")  # seeds = 3: a count, kept
     assert int(three.attrs["seeds"]) == 3 and not isinstance(three.attrs["seeds"], np.ndarray)
     assert three.attrs["schedule"] == "none"
+    cont = open_archive(DATA / "run_cont.nc")  # 0.1 wrote seeds = 1 with three seeds
+    assert int(_raw("run_cont.nc").attrs["seeds"]) == 1
+    assert list(cont.attrs["seeds"]) == [0, 1, 2]
+    assert Scene.from_toml(cont.attrs["scene_toml"]).seeds == [0, 1, 2]
 
 
 def test_fits_get_the_run_history_and_a_marked_identified_flag():

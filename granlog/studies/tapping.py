@@ -36,6 +36,7 @@ import xarray as xr
 from .._version import __version__
 from ..api import run
 from ..archive import to_netcdf
+from ..cf import global_attrs
 from ..errors import SceneError
 from ..mobility import stability_bound
 from ..outputs import check_folder, write_text
@@ -296,7 +297,8 @@ def _switch_study(setup: ProtocolSetup, say: Any) -> xr.Dataset:
                "granlog_version": __version__, "L": L, "D": setup.D,
                "mobility": setup.mobility, "rho_star": setup.rho_star,
                "origin": "start (uniform [0, 1] initial state of each seed)",
-               "Conventions": "CF-1.8"},
+               **global_attrs("study", "solver map", title="granlog protocol study: switch "
+                              "of gamma (memory effect)")},
     )
     ds["lag"].attrs.update(long_name="steps since the switch", units="1")
     return ds
@@ -381,7 +383,9 @@ def _ramp_study(setup: ProtocolSetup) -> xr.Dataset:
         attrs={"granlog_kind": "study", "study": "protocols: ramp", "L": setup.L,
                "D": setup.D, "mobility": setup.mobility,
                "steps_per_value": setup.steps_per_value, "granlog_version": __version__,
-               "scene_toml": ds.attrs["scene_toml"], "Conventions": "CF-1.8"},
+               "scene_toml": ds.attrs["scene_toml"],
+               **global_attrs("study", "solver map", title="granlog protocol study: ramp of "
+                              "gamma up and down")},
     )
     return out
 
