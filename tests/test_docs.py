@@ -179,11 +179,11 @@ def test_api_reference_covers_all_public_names(hook):
     for name in granlog.__all__:
         assert f'heading: "{name}"' in text, name
     targets = re.findall(r"^::: (\S+)$", text, flags=re.M)
-    assert len(targets) == len(granlog.__all__)
-    for target, name in zip(targets, granlog.__all__, strict=True):
-        module, _, attr = target.rpartition(".")
-        assert attr == name
-        value = getattr(importlib.import_module(module), attr)
+    assert sorted(t.rpartition(".")[2] for t in targets) == sorted(granlog.__all__)
+    assert "## Other" not in text  # every name sits in a named section
+    for target in targets:
+        module, _, name = target.rpartition(".")
+        value = getattr(importlib.import_module(module), name)
         assert value is getattr(granlog, name) or value == getattr(granlog, name)
 
 

@@ -48,12 +48,38 @@ def _api_target(name: str) -> str:
     return f"{module}.{name}"
 
 
+#: sections of the API page: (title, prefixes of the defining modules), in page order
+API_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("Scenes and runs", ("granlog.scene.", "granlog.api.", "granlog.solvers.")),
+    ("Archives", ("granlog.archive.",)),
+    ("The model", ("granlog.mobility.",)),
+    ("Fits", ("granlog.fit.",)),
+    ("Calibration", ("granlog.calibration.",)),
+    ("Errors", ("granlog.errors.",)),
+    ("Version", ("granlog._version.",)),
+)
+
+
+def _group(target: str) -> str:
+    for title, prefixes in API_GROUPS:
+        if target.startswith(prefixes):
+            return title
+    return "Other"
+
+
 def api_reference() -> str:
-    """Markdown: one ``:::`` block per public name, grouped as in the package."""
+    """Markdown: a section per group of names, one ``:::`` block per public name."""
+    targets = {name: _api_target(name) for name in api_names()}
+    titles = [title for title, _ in API_GROUPS] + ["Other"]
     blocks = []
-    for name in api_names():
-        blocks.append(f"::: {_api_target(name)}\n    options:\n      heading: \"{name}\"\n"
-                      "      toc_label: \"" + name + "\"\n")
+    for title in titles:
+        names = [n for n in api_names() if _group(targets[n]) == title]
+        if not names:
+            continue
+        blocks.append(f"## {title}\n")
+        for name in names:
+            blocks.append(f"::: {targets[name]}\n    options:\n      heading: \"{name}\"\n"
+                          f"      toc_label: \"{name}\"\n      heading_level: 3\n")
     return "\n".join(blocks)
 
 
