@@ -11,7 +11,6 @@ covariance says.
 
 from __future__ import annotations
 
-import datetime as _dt
 import inspect
 import math
 from collections.abc import Mapping, Sequence
@@ -21,7 +20,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from .._version import __version__
+from ..cf import global_attrs, history_line
 from ..errors import FitError
 from ..fit.core import fit_along
 from ..progress import task_bar
@@ -96,12 +95,10 @@ def _inside(v: float, lo: float, hi: float) -> float:
 
 def _attrs(req: Request, curve: ModelCurve, template: Scene, seconds: float,
            fd_step: float) -> dict[str, Any]:
-    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     sc = req.scene
     fixed = {k: v for k, v in req.values.items() if k not in req.vary}
     attrs: dict[str, Any] = {
-        "granlog_kind": "calibration",
-        "granlog_version": __version__,
+        **global_attrs("calibration", f"solver {sc.solver}, lmfit leastsq"),
         "vary": " ".join(req.vary),
         "params": " ".join(req.vary),
         "fixed": " ".join(f"{k}={v!r}" for k, v in fixed.items()),
@@ -128,9 +125,7 @@ def _attrs(req: Request, curve: ModelCurve, template: Scene, seconds: float,
         "n_times": int(req.time.size),
         "t_min": float(req.time[0]),
         "t_max": float(req.time[-1]),
-        "Conventions": "CF-1.8",
-        "history": f"{stamp} granlog {__version__}: calibrate {', '.join(req.vary)} "
-                   f"({sc.solver})",
+        "history": history_line(f"calibrate {', '.join(req.vary)} ({sc.solver})"),
     }
     return attrs
 
