@@ -34,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="small sizes (seconds, for CI)")
     p.add_argument("--only", action="append", default=None, metavar="NAME",
                    help="run only this benchmark (map, work-precision, sweep, startup, fits, "
-                        "levels, paper, small-sweep); repeatable")
+                        "levels, paper, small-sweep, calibration); repeatable")
 
 
 def _unavailable(what: str, exc: BaseException) -> int:
