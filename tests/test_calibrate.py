@@ -252,3 +252,20 @@ def test_calibration_result_is_lmfits(tmp_path):
     # eval runs the model again: the best fit comes back
     again = res.eval(res.params, time=times)
     np.testing.assert_allclose(again, cal["best_fit"].values, rtol=0, atol=1e-12)
+
+
+def test_a_failing_trial_is_rejected_not_fatal(monkeypatch):
+    """A trial where the solver fails or returns NaN gets a huge residual and is counted."""
+    from granlog.calibration.curve import ModelCurve
+
+    scene = granlog.Scene(L=16, seeds=1, t_max=1e3, solver="map")
+    fixed = {"gamma": 1.0, "D": 0.5, "low": 0.0, "high": 1.0, "meanfield_prefactor": 1.0,
+             "density_scale": 1.0, "time_scale": 1.0}
+    curve = ModelCurve(scene, np.array([1.0, 10.0, 100.0]), fixed)
+    ok = curve.trial()
+    assert np.all(np.isfinite(ok)) and curve.rejected == 0
+    # above the stability bound the map runs unchecked and leaves [0, 1]
+    bad = curve.trial(gamma=1.0, D=1.9)
+    assert np.all(bad == 1e6) and curve.rejected == 1
+    nan = curve.trial(density_scale=float("nan"))
+    assert np.all(nan == 1e6) and curve.rejected == 2

@@ -144,11 +144,14 @@ class ModelCurve:
         """:meth:`evaluate`, with a failed evaluation rejected (a huge, finite curve).
 
         A trial point of the optimiser where the model fails (the map unstable above
-        its bound, no gap origin, the ode out of steps) is no fit: its residual is
-        made 1e6 in density units so that the optimiser steps back.
+        its bound, no gap origin, the ode out of steps, a non-finite curve) is no fit:
+        its residual is made 1e6 in density units so that the optimiser steps back.
         """
         try:
-            return self.evaluate(**values)
+            out = self.evaluate(**values)
         except (UnstableRunError, SolverError):
+            out = None
+        if out is None or not np.all(np.isfinite(out)):
             self.rejected += 1
             return np.full(self.times.shape, 1e6)
+        return out
