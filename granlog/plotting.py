@@ -33,6 +33,7 @@ import xarray as xr
 
 from .errors import MissingExtraError, SceneError
 from .fit.knight import fit_knight
+from .fit.core import FloatArray
 from .fit.profile import fit_profile
 from .initial import uniform_profile
 from .outputs import check_folder, save_figure
@@ -129,6 +130,88 @@ def save(fig: Figure, path: PathLike | None, *, dpi: int = 120) -> Figure:
     return fig
 
 
+def margins(fig: Figure, *, left: float = 0.7, right: float = 0.15, bottom: float = 0.55,
+            top: float = 0.35, wspace: float | None = None, hspace: float | None = None
+            ) -> Figure:
+    """Fixed margins in inches (for a figure made with ``layout=None``).
+
+    The layout engines measure every tick label at every draw (for log and
+    symmetric-log axes the dominant cost of a figure); fixed margins are computed
+    once from the figure size.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    left, right, bottom, top : float
+        Margins in inches.
+    wspace, hspace : float, optional
+        Space between panels in inches (default: matplotlib's).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig``, for chaining.
+    """
+    w, h = fig.get_size_inches()
+    kw: dict[str, float] = {"left": left / w, "right": 1.0 - right / w, "bottom": bottom / h,
+                            "top": 1.0 - top / h}
+    ncols, nrows = _grid_shape(fig)
+    if wspace is not None:
+        panel = (w - left - right - wspace * (ncols - 1)) / ncols
+        kw["wspace"] = wspace / panel
+    if hspace is not None:
+        panel = (h - top - bottom - hspace * (nrows - 1)) / nrows
+        kw["hspace"] = hspace / panel
+    fig.subplots_adjust(**kw)
+    return fig
+
+
+def _grid_shape(fig: Figure) -> tuple[int, int]:
+    """(columns, rows) of the grid of the figure's first axes (1, 1 without axes)."""
+    for ax in fig.axes:
+        spec = ax.get_subplotspec()
+        if spec is not None:
+            nrows, ncols = spec.get_gridspec().get_geometry()
+            return ncols, nrows
+    return 1, 1
+
+
+def _log_x(ax: Any, lo: float, hi: float) -> None:
+    """A log x axis with explicit decade ticks (and 2, 5 between when it spans < 1.5)."""
+    from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullLocator
+
+    ax.set_xscale("log")
+    span = np.log10(hi / lo) if lo > 0 and hi > lo else np.inf
+    if span < 1.5:
+        ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(LogFormatterSciNotation(
+            labelOnlyBase=False, minor_thresholds=(np.inf, np.inf)))
+        ax.xaxis.set_minor_locator(NullLocator())
+    else:
+        step = max(1, int(np.ceil(span / 7)))
+        ax.xaxis.set_major_locator(LogLocator(base=10.0 ** step, subs=(1.0,)))
+        ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(1.0,)) if step > 1 else
+                                   LogLocator(base=10.0, subs=(2.0, 5.0)))
+
+
+def _symlog_y(ax: Any, linthresh: float, values: Sequence[float]) -> None:
+    """A symmetric-log y axis with ticks at 0 and +-10^k, at most three decades apart
+    per side (no minor ticks: each tick of a symmetric-log axis is costly to lay out)."""
+    from matplotlib.ticker import FixedLocator, NullLocator
+
+    ax.set_yscale("symlog", linthresh=linthresh)
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    top = float(v.max()) if v.size else 10.0 * linthresh
+    k_lo = int(np.ceil(np.log10(linthresh)))
+    k_hi = max(k_lo, int(np.floor(np.log10(max(top, linthresh)))))
+    step = max(1, int(np.ceil((k_hi - k_lo + 1) / 3)))
+    ks = list(range(k_hi, k_lo - 1, -step))[::-1]
+    ticks = [0.0] + [s * 10.0 ** k for k in ks for s in (1.0, -1.0)]
+    ax.yaxis.set_major_locator(FixedLocator(sorted(ticks)))
+    ax.yaxis.set_minor_locator(NullLocator())
+
+
 def _seed_index(ds: xr.Dataset, seed: int | None) -> dict[str, int]:
     if "seed" not in ds.dims:
         return {}
@@ -214,8 +297,9 @@ def plot_profiles(ds: xr.Dataset, *, seed: int | None = None,
     else:
         for t in times:
             panels.append((f"t = {t + t0:g}", one["rho"].sel(time=t).values))
-    fig = figure(figsize=(4.0 * len(panels), 3.4))
+    fig = figure(figsize=(4.0 * len(panels), 3.4), layout=None)
     axes = fig.subplots(1, len(panels), sharey=True, squeeze=False)[0]
+    margins(fig, left=0.6, right=0.25, bottom=0.5, top=0.6, wspace=0.35)
     for k, (ax, (title, rho)) in enumerate(zip(axes, panels, strict=True)):
         ax.plot(z, rho, lw=0.6, color="k")
         ax.set_title(f"({chr(97 + k)}) {title}", fontsize=9)
@@ -262,8 +346,9 @@ def plot_density(ds: xr.Dataset, fits: xr.Dataset | None = None, *, seed: int | 
     d = ds if times is None else ds.sel(time=np.asarray(times, dtype=np.float64))
     t = d["time"].values
     pos = t > 0
-    fig = figure(figsize=(6.0, 5.0))
+    fig = figure(figsize=(6.0, 5.0), layout=None)
     ax, rax = fig.subplots(2, 1, sharex=True, height_ratios=(3, 1))
+    margins(fig, left=1.0, right=0.15, bottom=0.5, top=0.35, hspace=0.1)
     if "seed" in ds.dims:
         for k in range(ds.sizes["seed"]):
             if k != sel.get("seed"):
@@ -292,7 +377,7 @@ def plot_density(ds: xr.Dataset, fits: xr.Dataset | None = None, *, seed: int | 
         label = ref.pop("label", "reference")
         ax.plot(tt, knight(tt, **ref), "--", color="C0", lw=1.0, label=label)
     rax.axhline(0.0, color="0.5", lw=0.5)
-    ax.set_xscale("log")
+    _log_x(ax, float(tt.min()), float(tt.max()))
     ax.set_ylabel(r"$\rho(t)$")
     ax.legend(fontsize=6.5, loc="upper left")
     rax.set_xlabel("t since the origin" if "t_origin" in ds else "t")
@@ -342,8 +427,9 @@ def plot_profile_fits(ds: xr.Dataset, fits: xr.Dataset | None = None, *,
         fits = fit_profile(ds, times=times)
     times = fits["time"].values if times is None else np.atleast_1d(times)
     sel = _seed_index(ds, seed)
-    fig = figure(figsize=(6.0, 4.2))
+    fig = figure(figsize=(6.0, 4.2), layout=None)
     ax = fig.subplots()
+    margins(fig, left=0.8, right=0.15, bottom=0.5, top=0.35)
     t0 = float(ds["t_origin"].isel(sel)) if "t_origin" in ds else 0.0
     span = []
     for k, t in enumerate(times):
@@ -463,15 +549,31 @@ def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, 
     -------
     matplotlib.figure.Figure
     """
-    from .fit.compare import law_curve  # loads lmfit
+    from .fit.registry import get_law
 
     nw = res.sizes.get("window", 1)
-    fig = figure(figsize=(3.6 * nw + 0.6, 6.4))
+    fig = figure(figsize=(3.6 * nw + 0.6, 6.4), layout=None)
     axes = fig.subplots(2, nw, squeeze=False, sharex="col")
+    margins(fig, left=0.75, right=0.12, bottom=0.5, top=0.55, wspace=0.55, hspace=0.1)
     y = ds[variable]
     t = ds["time"].values.astype(float)
     seeds = range(res.sizes["seed"]) if "seed" in res.dims else [None]
     extra: dict[Hashable, int] = {d: 0 for d in y.dims if d not in ("time", "seed")}
+    # every law's end points and flags once, as numpy (window, seed, param)
+    var = "endpoint" if "endpoint" in res else "value"
+    pick = {d: i for d, i in _extra_index(res, 0).items() if d != "seed"}
+    order = ["window", "seed"] if "seed" in res["success"].dims else ["window"]
+    laws = [str(n) for n in res["law"].values]
+    funcs, ends, oks = {}, {}, {}
+    for law in laws:
+        names = [p for p, u in zip(res["param"].values, res["has_param"].sel(law=law).values,
+                                   strict=True) if u]
+        r = res.sel(law=law).isel(pick)
+        if "window" not in r.dims:
+            r = r.expand_dims("window")
+        ends[law] = (names, r[var].sel(param=names).transpose(*order, "param").values)
+        oks[law] = r["success"].transpose(*order).values
+        funcs[law] = get_law(law).model().func
     for w in range(nw):
         top, bot = axes[0, w], axes[1, w]
         keep = (t >= res["window_t_min"].values[w]) & (t <= res["window_t_max"].values[w])
@@ -480,29 +582,32 @@ def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, 
         y0 = y.isel({**extra, **({"seed": seed} if "seed" in y.dims else {})}).values[keep]
         top.plot(tw, y0, "k.", ms=3, label="data" + (f" (seed {int(ds['seed'][seed])})"
                                                     if "seed" in y.dims else ""))
-        for j, law in enumerate(res["law"].values):
-            law = str(law)
+        resid: list[FloatArray] = []
+        for j, law in enumerate(laws):
             color, label = LAW_STYLE.get(law, (f"C{j}", law))
+            names, vals = ends[law]
             for s in seeds:
-                idx = {"window": w, **_extra_index(res, s if s is not None else 0)}
-                if s is None:
-                    idx.pop("seed", None)
-                ok = bool(res["success"].sel(law=law).isel(idx))
-                curve = law_curve(res, law, tw, **idx)
+                at = (w,) if s is None else (w, s)
+                ok = bool(oks[law][at])
+                curve = funcs[law](tw, **{p: float(v) for p, v in zip(names, vals[at],
+                                                                      strict=True)})
                 if not np.all(np.isfinite(curve)):
                     continue
                 ys = y.isel({**extra, **({"seed": s} if s is not None else {})}).values[keep]
-                bot.plot(tw, ys - curve, color=color, lw=0.8, ls="-" if ok else "--",
+                resid.append(ys - curve)
+                bot.plot(tw, resid[-1], color=color, lw=0.8, ls="-" if ok else "--",
                          label=label if s in (0, None) else None)
                 if s in (seed, None):
                     top.plot(tw, curve, color=color, lw=1.2, ls="-" if ok else "--",
                              label=label + ("" if ok else " (flagged)"))
-        top.set_xscale("log")
-        bot.set_xscale("log")
+        if tw.size:
+            _log_x(top, float(tw.min()), float(tw.max()))
+            _log_x(bot, float(tw.min()), float(tw.max()))
         rw = res["rms"].isel(window=w) if "window" in res["rms"].dims else res["rms"]
         best = rw.median([d for d in rw.dims if d != "law"]).min() if rw.ndim > 1 else rw.min()
         lin = float(best) if np.isfinite(best) else 1e-6
-        bot.set_yscale("symlog", linthresh=max(2.0 * lin, 1e-9))
+        linthresh = max(2.0 * lin, 1e-9)
+        _symlog_y(bot, linthresh, np.concatenate(resid) if resid else [])
         bot.axhline(0.0, color="0.5", lw=0.5)
         top.set_title(str(res["window_label"].values[w]) if "window_label" in res.coords
                       else "", fontsize=10)
