@@ -29,11 +29,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 import xarray as xr
 
 from .errors import MissingExtraError, SceneError
-from .fit.knight import fit_knight
 from .fit.core import FloatArray
+from .fit.knight import fit_knight
 from .fit.profile import fit_profile
 from .initial import uniform_profile
 from .outputs import check_folder, save_figure
@@ -194,7 +195,7 @@ def _log_x(ax: Any, lo: float, hi: float) -> None:
                                    LogLocator(base=10.0, subs=(2.0, 5.0)))
 
 
-def _symlog_y(ax: Any, linthresh: float, values: Sequence[float]) -> None:
+def _symlog_y(ax: Any, linthresh: float, values: npt.ArrayLike) -> None:
     """A symmetric-log y axis with ticks at 0 and +-10^k, at most three decades apart
     per side (no minor ticks: each tick of a symmetric-log axis is costly to lay out)."""
     from matplotlib.ticker import FixedLocator, NullLocator

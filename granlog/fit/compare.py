@@ -35,7 +35,11 @@ says why each fit was flagged; the ensemble verdict counts the flagged fits per 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+import multiprocessing
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from functools import partial
 from typing import Any, TypeAlias, cast
 
 import numpy as np
@@ -62,6 +66,8 @@ from .registry import get_law
 __all__ = [
     "compare_laws",
     "compare_windows",
+    "compare_tasks",
+    "CompareTasks",
     "law_curve",
     "RELAXATION_LAWS",
     "PROFILE_LAWS",
@@ -225,6 +231,32 @@ def _union(lists: Sequence[Sequence[str]]) -> list[str]:
     return seen
 
 
+#: One group of fits: ``call() -> (fits, number of varying parameters)``.
+Call: TypeAlias = "Callable[[], tuple[xr.Dataset, int]]"
+#: Stacks the results of the calls: ``inner(results) -> (dataset, window attributes)``.
+Inner: TypeAlias = "Callable[[Sequence[tuple[xr.Dataset, int]]], tuple[xr.Dataset, dict[str, str]]]"
+
+
+def _fit_all(calls: Sequence[Call], workers: int) -> list[tuple[xr.Dataset, int]]:
+    """Run the fits of every (law, window) group, in-process or on ``workers`` processes.
+
+    With ``workers > 1`` each group is one task of :func:`dask.compute` with dask's
+    processes scheduler (forked workers on Linux, so that they start in milliseconds
+    with granlog already imported). Every group runs the same function either way:
+    the numbers are identical, only the wall time changes.
+    """
+    if workers <= 1 or len(calls) <= 1:
+        return [call() for call in calls]
+    import dask
+
+    ctx = "fork" if (sys.platform.startswith("linux")
+                     and "fork" in multiprocessing.get_all_start_methods()) else "spawn"
+    tasks = [dask.delayed(call, pure=False)() for call in calls]
+    with dask.config.set({"multiprocessing.context": ctx}):
+        out = dask.compute(*tasks, scheduler="processes", num_workers=int(workers))
+    return list(out)
+
+
 def _stack_laws(fits: Sequence[xr.Dataset], laws: Sequence[str],
                 nvary: Mapping[str, int]) -> xr.Dataset:
     """Stack per-law fits (different params) along ``law`` on the union of params."""
@@ -378,7 +410,8 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
                  times: npt.ArrayLike | None = None, variable: str | None = None,
                  asymptotic_gamma: str | float = "run", restarts: int = RESTARTS,
                  fit_kws: Mapping[str, Any] | None = None, errors: Errors = "coerce",
-                 ensemble_dim: str = "seed", projection: bool = True) -> xr.Dataset:
+                 ensemble_dim: str = "seed", projection: bool = True,
+                 workers: int = 1) -> xr.Dataset:
     """Fit competing laws to a run and rank them: which law describes the data best?
 
     Relaxation laws are fitted to ``density(time)`` over each fit window; profile
@@ -421,6 +454,12 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
         (:func:`granlog.fit.core.refine_separable`; default), or from their guess alone
         (``False``: lmfit only, as granlog 0.1 did; slower, same criteria). See
         docs/fitting.md.
+    workers : int
+        Processes for the fits of an in-memory ``ds`` (default 1: in this process).
+        With ``workers > 1`` each (law, window) group of fits is a task of dask's
+        processes scheduler (forked workers on Linux); the numbers are identical. It
+        pays when the fits take seconds (the paper job); a chunked ``ds`` is fitted
+        by its own Dask graph instead.
 
     Returns
     -------
@@ -439,6 +478,45 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
         ``verdict_bic``), the laws' expressions. Computed (not lazy): the verdict
         needs the numbers.
     """
+    tasks = compare_tasks(ds, laws, window, times=times, variable=variable,
+                          asymptotic_gamma=asymptotic_gamma, restarts=restarts,
+                          fit_kws=fit_kws, errors=errors, ensemble_dim=ensemble_dim,
+                          projection=projection, workers=workers)
+    return tasks.finish(_fit_all(tasks.calls, tasks.workers))
+
+
+@dataclass(frozen=True)
+class CompareTasks:
+    """The fits of :func:`compare_laws` as independent tasks, and how to finish.
+
+    ``finish([call() for call in calls])`` is ``compare_laws(...)`` (the same numbers
+    whichever process runs each call); ``calls`` are picklable, one per (law, window)
+    group (per law for profile laws), for a graph of one's own (e.g. dask's processes
+    scheduler next to other work). ``workers`` is the ``workers`` asked for.
+    """
+
+    calls: list[Call]
+    finish: Callable[[Sequence[tuple[xr.Dataset, int]]], xr.Dataset]
+    workers: int = 1
+
+
+def compare_tasks(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
+                 window: Window | Sequence[Window] | None = None, *,
+                 times: npt.ArrayLike | None = None, variable: str | None = None,
+                 asymptotic_gamma: str | float = "run", restarts: int = RESTARTS,
+                 fit_kws: Mapping[str, Any] | None = None, errors: Errors = "coerce",
+                 ensemble_dim: str = "seed", projection: bool = True,
+                 workers: int = 1) -> CompareTasks:
+    """:func:`compare_laws` as tasks: its fits, one per group, and the ranking step.
+
+    The parameters are those of :func:`compare_laws`, checked here before any fit.
+
+    Returns
+    -------
+    CompareTasks
+        ``calls`` (one per (law, window) group, or per law for profile laws) and
+        ``finish``, which ranks their results into the :func:`compare_laws` dataset.
+    """
 
     laws = list(RELAXATION_LAWS if laws is None else ([laws] if isinstance(laws, str)
                                                        else laws))
@@ -455,13 +533,28 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
     if variable not in ds:
         hint = " (run the scene with profiles = true)" if variable == "rho" else ""
         raise SceneError(f"the dataset has no variable {variable!r} to fit{hint}")
+    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
+        raise SceneError(f"workers = {workers!r}: need an integer >= 1")
     y = ds[variable]
+    if y.chunks is not None:
+        workers = 1  # a chunked run is fitted by its own Dask graph
     refine = refine_separable if projection else None
     if kind == "relaxation":
-        res, wattrs = _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts,
-                                          fit_kws, errors, refine)
+        calls, inner = _compare_relaxation(ds, y, laws, window, asymptotic_gamma, restarts,
+                                           fit_kws, errors, refine)
     else:
-        res, wattrs = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors, refine)
+        calls, inner = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors, refine)
+    return CompareTasks(calls, partial(_compare_result, inner=inner, ds=ds, kind=kind,
+                                       variable=variable, laws=laws, projection=projection,
+                                       ensemble_dim=ensemble_dim), int(workers))
+
+
+def _compare_result(results: Sequence[tuple[xr.Dataset, int]], *,
+                    inner: Inner,
+                    ds: xr.Dataset, kind: str, variable: str, laws: Sequence[str],
+                    projection: bool, ensemble_dim: str) -> xr.Dataset:
+    """The comparison from the fits of every group (see :class:`CompareTasks`)."""
+    res, wattrs = inner(results)
     res = res.compute()  # one Dask graph: every law, window and chunk in parallel
     res = _criteria(res)
     res = _verdict(res, ensemble_dim)
@@ -501,7 +594,8 @@ def _compare_relaxation(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
                         window: Window | Sequence[Window] | None,
                         asymptotic_gamma: str | float, restarts: int,
                         fit_kws: Mapping[str, Any] | None, errors: Errors,
-                        refine: Refine | None) -> tuple[xr.Dataset, dict[str, str]]:
+                        refine: Refine | None) -> tuple[list[Call], Inner]:
+    """The fit groups of the relaxation laws and the step that stacks their results."""
     if "time" not in y.dims:
         raise SceneError(f"variable {y.name!r} has no 'time' dimension (dims {y.dims})")
     time = ds["time"].values.astype(float)
@@ -514,15 +608,29 @@ def _compare_relaxation(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
         free = True
     else:
         gamma, free = float(asymptotic_gamma), False
-    per_window = []
+    calls: list[Call] = []
     for w in wins:
         keep = (time >= w["t_min"]) & (time <= w["t_max"])
         mask = ds["time"].copy(data=keep)
+        for name in laws:
+            calls.append(partial(_fit, y, name, dim="time", mask=mask, gamma=gamma,
+                                 free_gamma=free, threshold=None, restarts=restarts,
+                                 fit_kws=fit_kws, errors=errors, refine=refine))
+    return calls, partial(_relaxation_result, ds=ds, y=y, laws=laws, wins=wins, needs=needs,
+                          gamma=gamma, free=free, asymptotic_gamma=asymptotic_gamma)
+
+
+def _relaxation_result(results: Sequence[tuple[xr.Dataset, int]], *, ds: xr.Dataset,
+                       y: xr.DataArray, laws: Sequence[str], wins: list[dict[str, Any]],
+                       needs: bool, gamma: float | xr.DataArray | None, free: bool,
+                       asymptotic_gamma: str | float) -> tuple[xr.Dataset, dict[str, str]]:
+    """Stack the relaxation fits (in the order of the calls) per window, add the theory."""
+    done = iter(results)
+    per_window = []
+    for _ in wins:
         fits, nvary = [], {}
         for name in laws:
-            f, nv = _fit(y, name, dim="time", mask=mask, gamma=gamma, free_gamma=free,
-                         threshold=None, restarts=restarts, fit_kws=fit_kws, errors=errors,
-                         refine=refine)
+            f, nv = next(done)
             fits.append(f)
             nvary[name] = nv
         st = _stack_laws(fits, laws, nvary)
@@ -554,7 +662,8 @@ def _compare_relaxation(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
             rms = []
             for func in (asymptotic, asymptotic_implicit):
                 curve = xr.apply_ufunc(func, ds["time"], consts["c_theory"],
-                                       consts["d_theory"], g)
+                                       consts["d_theory"], g, dask="parallelized",
+                                       output_dtypes=[np.float64])
                 per = []
                 for w in wins:
                     sel = (ds["time"] >= w["t_min"]) & (ds["time"] <= w["t_max"])
@@ -580,7 +689,8 @@ def _compare_relaxation(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
 def _compare_profiles(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
                       times: npt.ArrayLike | None, restarts: int,
                       fit_kws: Mapping[str, Any] | None, errors: Errors,
-                      refine: Refine | None) -> tuple[xr.Dataset, dict[str, str]]:
+                      refine: Refine | None) -> tuple[list[Call], Inner]:
+    """The fit groups of the profile laws and the step that stacks their results."""
     from .profile import select_times
 
     if "z" not in y.dims:
@@ -591,11 +701,18 @@ def _compare_profiles(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
     yy = sub[y.name]
     mask = sub["z"] >= 1
     thr = float(ds.attrs.get("interface_threshold", 1e-6))
-    fits, nvary = [], {}
-    for name in laws:
-        f, nv = _fit(yy, name, dim="z", mask=mask, gamma=None, free_gamma=False,
+    calls: list[Call] = [partial(_fit, yy, name, dim="z", mask=mask, gamma=None, free_gamma=False,
                      threshold=thr, restarts=restarts, fit_kws=fit_kws, errors=errors,
-                     refine=refine)
+                     refine=refine) for name in laws]
+    return calls, partial(_profiles_result, ds=ds, sub=sub, laws=laws, times=times)
+
+
+def _profiles_result(results: Sequence[tuple[xr.Dataset, int]], *, ds: xr.Dataset,
+                     sub: xr.Dataset, laws: Sequence[str], times: npt.ArrayLike
+                     ) -> tuple[xr.Dataset, dict[str, str]]:
+    """Stack the profile fits (in the order of the calls)."""
+    fits, nvary = [], {}
+    for name, (f, nv) in zip(laws, results, strict=True):
         fits.append(f)
         nvary[name] = nv
     res = _stack_laws(fits, laws, nvary).rename({"x_first": "z_first", "x_last": "z_last"})

@@ -26,19 +26,24 @@ of the fit to sampling and window.
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import sys
 import time as _time
 from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
+import dask
 import numpy as np
 import xarray as xr
+from dask import delayed
 
 from .._version import __version__
 from ..api import run
 from ..archive import to_netcdf
-from ..fit.compare import compare_laws
+from ..fit.compare import compare_tasks
 from ..fit.compare_report import compare_report_section
 from ..fit.knight import fit_knight
 from ..fit.profile import fit_profile
@@ -197,6 +202,48 @@ def profile_variants(ds: xr.Dataset, times: tuple[float, ...] | list[float],
     return out
 
 
+def _workers() -> int:
+    """Processes for the fits and figures: the cores this process may use (at most 2)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(2, cores))
+
+
+def _compute(tasks: list[Any], workers: int) -> list[Any]:
+    """Compute dask.delayed ``tasks`` on ``workers`` processes (dask's processes scheduler,
+    forked on Linux so that the workers start with granlog loaded), or in this process."""
+    if workers <= 1:
+        return list(dask.compute(*tasks, scheduler="synchronous"))
+    ctx = "fork" if (sys.platform.startswith("linux")
+                     and "fork" in multiprocessing.get_all_start_methods()) else "spawn"
+    with dask.config.set({"multiprocessing.context": ctx}):
+        return list(dask.compute(*tasks, scheduler="processes", num_workers=workers))
+
+
+def _profile_fits(ds3: xr.Dataset, times: tuple[float, ...]) -> tuple[xr.Dataset, xr.Dataset]:
+    """The headline Eq. (13) fits of the Fig. 3 run and their summary."""
+    prof = fit_profile(ds3, times=list(times))
+    return prof, ensemble_summary(prof, ds3)
+
+
+def _draw(plot: Any, *args: Any, **kwargs: Any) -> None:
+    """Draw one figure into its file (in whichever process runs the task)."""
+    plot(*args, **kwargs)
+
+
+def _draw_fig2(ds2: xr.Dataset, variants: Variants, times: np.ndarray, path: Path,
+               reference: dict[str, Any] | None) -> None:
+    knight, _ = next(iter(variants.values()))
+    plot_density(ds2, knight, times=times, path=path, reference=reference)
+
+
+def _draw_fig3(ds3: xr.Dataset, prof: tuple[xr.Dataset, xr.Dataset], path: Path,
+               reference: dict[float, dict[str, float]] | None) -> None:
+    plot_profile_fits(ds3, prof[0], path=path, reference=reference)
+
+
 def _fits_ok(fits: xr.Dataset) -> str:
     """``"n/N"`` successful fits, and how many converged without identifying their
     parameters (``identified = False``: left out of the means, like any failure)."""
@@ -315,6 +362,7 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     out = Path(out_dir)
     out = check_folder(out)
     setup = paper_setup(quick=quick, seeds=seeds)
+    workers = _workers()
 
     def say(msg: str) -> None:
         status(f"[granlog paper {_time.perf_counter() - t0:6.1f} s] {msg}", progress)
@@ -332,8 +380,31 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     ds3 = run(s3, progress=progress)
     paths["fig3-run"] = to_netcdf(ds3, out / "fig3-run.nc")
 
-    say("fitting Eq. (1) per seed (several samplings and windows)")
-    variants = knight_variants(ds2, setup)
+    say(f"fitting Eq. (1) and Eq. (13), comparing Eq. (1) with rival laws "
+        f"(granlog.compare_laws), figures: {workers} process{'es' if workers > 1 else ''}")
+    lg2 = ds2.sel(time=setup.log_times)
+    paths["fig1"] = out / "fig1-profiles.png"
+    paths["fig2"] = out / "fig2-density.png"
+    paths["fig3"] = out / "fig3-profiles.png"
+    paths["laws"] = out / "laws-fig2.png"
+    ref2 = None if quick else {**PAPER_FIG2, "label": "Eq. (1), paper's parameters"}
+    # Eq. (1) against its rivals on the Fig. 2 run (log-spaced times), one task per
+    # (law, window); the fits of Eq. (1) and (13) and the figures are tasks next to them
+    ctasks = compare_tasks(lg2, restarts=1)
+    variants_t = delayed(knight_variants)(ds2, setup)
+    prof_t = delayed(_profile_fits)(ds3, setup.fig3_times)
+    pvariants_t = delayed(profile_variants)(ds3, setup.fig3_times)
+    cmp_t = delayed(ctasks.finish)([delayed(call, pure=False)() for call in ctasks.calls])
+    drawn = [
+        delayed(_draw)(plot_profiles, ds2, path=paths["fig1"]),
+        delayed(_draw_fig2)(ds2, variants_t, setup.log_times, paths["fig2"], ref2),
+        delayed(_draw_fig3)(ds3, prof_t, paths["fig3"], setup.reference3 or None),
+        delayed(_draw)(plot_compare, cmp_t, lg2, paths["laws"]),
+    ]
+    variants, (prof, psum), pvariants, cmp2, *_ = _compute(
+        [variants_t, prof_t, pvariants_t, cmp_t, *drawn], workers)
+
+    say("archives and report")
     labels = list(variants)
     knight, ksum = variants[labels[0]]
     knight_log, _ = variants[labels[1]]
@@ -341,30 +412,11 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
         fits.attrs["source_path"] = str(paths["fig2-run"].resolve())
     paths["fig2-knight"] = to_netcdf(knight, out / "fig2-knight.nc")
     paths["fig2-knight-log"] = to_netcdf(knight_log, out / "fig2-knight-log.nc")
-    say("fitting Eq. (13) per seed and time")
-    prof = fit_profile(ds3, times=list(setup.fig3_times))
     prof.attrs["source_path"] = str(paths["fig3-run"].resolve())
-    psum = ensemble_summary(prof, ds3)
-    pvariants = profile_variants(ds3, setup.fig3_times)
+    psum.attrs["source_path"] = prof.attrs["source_path"]  # the summary carries its fits' attrs
     paths["fig3-profile"] = to_netcdf(prof, out / "fig3-profile.nc")
-
-    say("figures")
-    paths["fig1"] = out / "fig1-profiles.png"
-    plot_profiles(ds2, path=paths["fig1"])
-    paths["fig2"] = out / "fig2-density.png"
-    ref2 = None if quick else {**PAPER_FIG2, "label": "Eq. (1), paper's parameters"}
-    plot_density(ds2, knight, times=setup.log_times, path=paths["fig2"], reference=ref2)
-    paths["fig3"] = out / "fig3-profiles.png"
-    plot_profile_fits(ds3, prof, path=paths["fig3"], reference=setup.reference3 or None)
-
-    # Eq. (1) against its rivals on the Fig. 2 run (log-spaced times)
-    say("comparing Eq. (1) with rival laws (granlog.compare_laws)")
-    lg2 = ds2.sel(time=setup.log_times)
-    cmp2 = compare_laws(lg2, restarts=1)
     cmp2.attrs["source_path"] = str(paths["fig2-run"].resolve())
     paths["fig2-compare"] = to_netcdf(cmp2, out / "fig2-compare.nc")
-    paths["laws"] = out / "laws-fig2.png"
-    plot_compare(cmp2, lg2, paths["laws"])
 
     paths["fits"] = out / "fits.txt"
     write_text(paths["fits"], text_report(knight, ksum) + "\n\n" + text_report(prof, psum),
