@@ -124,3 +124,23 @@ def test_combine_0_1_archives(tmp_path):
     assert list(cont.attrs["seeds"]) == [0, 1, 2]
     assert main(["combine", str(tmp_path / "run.nc"), str(tmp_path / "run.nc"), "-o",
                  str(tmp_path / "x.nc")]) == 2
+
+
+def test_combine_a_0_1_run_with_a_current_one(tmp_path):
+    """0.1's run.nc (seeds 0..2) and a current run of the same scene with seed 3."""
+    shutil.copy(DATA / "run.nc", tmp_path / "run.nc")
+    scene = Scene.from_toml(DATA / "run.toml").replace(seeds=[3])
+    new = to_netcdf(granlog.run(scene, progress=False), tmp_path / "new.nc")
+    assert main(["combine", str(tmp_path / "run.nc"), str(new), "-o",
+                 str(tmp_path / "c.nc")]) == 0
+    out = open_archive(tmp_path / "c.nc")
+    with xr.open_dataset(DATA / "run.nc", engine="netcdf4") as raw:
+        np.testing.assert_array_equal(out["density"].sel(seed=[0, 1, 2]).values,
+                                      raw["density"].values)
+    np.testing.assert_array_equal(out["density"].sel(seed=3).values,
+                                  open_archive(new)["density"].isel(seed=0).values)
+    assert list(out.attrs["seeds"]) == [0, 1, 2, 3]
+    assert int(out.attrs["granlog_format"]) == granlog.cf.FORMAT
+    hist = out.attrs["history"]
+    assert "granlog 0.1.0: run (map)" in hist and "upgraded" in hist
+    assert hist.splitlines()[-1].endswith(f"granlog combine {tmp_path / 'run.nc'} {new}")

@@ -2,7 +2,8 @@
 
 The checker (installed by the ``test`` extra) runs in-process on small archives of each
 kind: a run with profiles and a gap origin, a run under a schedule, a sweep, Knight and
-profile fits, both comparisons, a calibration. An archive passes when the checker raises nothing and
+profile fits, both comparisons, a calibration, and archives of granlog 0.1 rewritten by
+``granlog upgrade``. An archive passes when the checker raises nothing and
 reports no error except the one CF has no correct answer for: a coordinate named
 ``time`` "should have standard_name = 'time'", but granlog's time is dimensionless model
 time (map steps), which the CF standard name ``time`` (a physical time in seconds) does
@@ -24,8 +25,13 @@ from compliance_checker.runner import CheckSuite
 
 import granlog
 from granlog import Scene, to_netcdf
+from granlog.cli import main
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+#: granlog 0.1 archives checked after `granlog upgrade`.
+V0_1 = Path(__file__).parent / "data" / "v0_1"
+UPGRADED = ("run_profiles", "run_gap", "sweep", "fit_knight", "fit_profile", "compare")
 
 #: The only error allowed: CF has no standard name for a dimensionless model time.
 TIME_ERROR = "Coordinate variable 'time' should have standard_name='time', found: 'None'"
@@ -54,7 +60,12 @@ def archives(tmp_path_factory):
         "compare_profiles": granlog.compare_laws(run, laws=["profile", "step"], times=times),
         "calibration": granlog.calibrate(measured, small, vary="gamma", progress=False),
     }
-    return {k: to_netcdf(ds, out / f"{k}.nc") for k, ds in made.items()}
+    paths = {k: to_netcdf(ds, out / f"{k}.nc") for k, ds in made.items()}
+    # archives of granlog 0.1 (format 1), rewritten by `granlog upgrade`
+    for name in UPGRADED:
+        assert main(["upgrade", str(V0_1 / f"{name}.nc"), "-o", str(out / f"v0_1_{name}.nc")]) == 0
+        paths[f"v0_1_{name}"] = out / f"v0_1_{name}.nc"
+    return paths
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +94,7 @@ def check(suite, path):
 
 
 KINDS = ["run", "run_gap", "run_schedule", "sweep", "fit_knight", "fit_profile", "compare",
-         "compare_profiles", "calibration"]
+         "compare_profiles", "calibration", *(f"v0_1_{n}" for n in UPGRADED)]
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -93,7 +104,7 @@ def test_archive_passes_cf_1_11(archives, suite, kind):
     assert errors <= {TIME_ERROR}, errors
     # the one warning: granlog cannot know the institution (empty, set it before writing)
     assert warnings <= {"§2.6.2 institution global attribute should be a non-empty string"}
-    if kind in ("fit_knight", "compare"):
+    if kind in ("fit_knight", "compare", "v0_1_fit_knight", "v0_1_compare"):
         assert not errors  # no time coordinate
 
 
