@@ -76,6 +76,8 @@ def test_open_mfdataset_result_is_detected(parts, tmp_path):
     msg = str(err.value)
     assert "\n" not in msg and "seeds [0, 1]" in msg and "[0, 1, 5]" in msg
     assert "granlog.combine_runs" in msg
+    with pytest.raises(ArchiveError, match="granlog.combine_runs"):
+        granlog.compare_laws(mf, laws=["knight"])
     bad = tmp_path / "mf.nc"
     mf.to_netcdf(bad)
     with pytest.raises(ArchiveError, match="granlog.combine_runs"):

@@ -44,6 +44,7 @@ import xarray as xr
 
 from ..cf import COORD_META
 from ..errors import SceneError
+from ..provenance import check_consistent
 from .attrs import fit_globals
 from .core import Errors, FloatArray, Refine, Separable, fit_along, refine_separable
 from .laws import (
@@ -440,6 +441,7 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
         needs the numbers.
     """
 
+    check_consistent(ds, "the run")  # e.g. runs concatenated with xr.open_mfdataset
     laws = list(RELAXATION_LAWS if laws is None else ([laws] if isinstance(laws, str)
                                                        else laws))
     if not laws:
