@@ -154,11 +154,13 @@ def encode(ds: xr.Dataset) -> tuple[xr.Dataset, dict[Hashable, dict[str, Any]]]:
             enc[name] = {"_FillValue": None}
             if out.variables[name].dtype.kind in "OUS":
                 enc[name]["dtype"] = "S1"
-    lists = sorted(k for k, v in out.attrs.items() if isinstance(v, list | tuple | np.ndarray))
+    lists = {k for k, v in out.attrs.items() if isinstance(v, list | tuple | np.ndarray)}
+    # a Dataset read without decoding (plain xarray) still names its lists
+    lists |= {k for k in str(out.attrs.get(LIST_ATTRS, "")).split() if k in out.attrs}
     attrs = dict(out.attrs)
     attrs.pop(LIST_ATTRS, None)
     if lists:
-        attrs[LIST_ATTRS] = " ".join(lists)
+        attrs[LIST_ATTRS] = " ".join(sorted(lists))
     for key, value in global_attrs(str(attrs.get("granlog_kind", "run")), "").items():
         if key in ("title", "institution", "references", "Conventions"):
             attrs.setdefault(key, value)

@@ -176,3 +176,11 @@ def test_netcdf_opens_lazily(run_ds, tmp_path):
     lazy = open_archive(to_netcdf(run_ds, tmp_path / "r.nc"), chunks={"seed": 1})
     assert lazy["rho"].chunks is not None
     xr.testing.assert_identical(lazy.compute(), run_ds)
+
+
+def test_list_marker_survives_a_plain_xarray_copy(tmp_path):
+    ds = granlog.run(Scene(L=16, seeds=[7], t_max=10, n_times=2), progress=False)
+    path = to_netcdf(ds, tmp_path / "a.nc")
+    with xr.open_dataset(path, engine="netcdf4") as raw:  # seeds reads as the scalar 7
+        copy = to_netcdf(raw.load(), tmp_path / "b.nc")
+    xr.testing.assert_identical(open_archive(copy), ds)
