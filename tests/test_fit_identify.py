@@ -200,6 +200,7 @@ def test_the_flag_survives_archives_and_dask(tmp_path):
     good = synthetic_run(2, sigma=1e-5, seed=27, times=ds["time"].values,
                          truth={**TRUE, "tau": 10.0})
     mixed = xr.concat([ds[["density"]], good.assign_coords(seed=[2, 3])], dim="seed")
+    mixed.attrs["seeds"] = [0, 1, 2, 3]  # the provenance of the data (fit_knight checks it)
     f = fit_knight(mixed)
     assert f["identified"].values.tolist() == [False, False, True, True]
     lazy = fit_knight(mixed.chunk({"seed": 1})).compute()

@@ -51,7 +51,7 @@ def _api_target(name: str) -> str:
 #: sections of the API page: (title, prefixes of the defining modules), in page order
 API_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("Scenes and runs", ("granlog.scene.", "granlog.api.", "granlog.solvers.")),
-    ("Archives", ("granlog.archive.",)),
+    ("Archives", ("granlog.archive.", "granlog.runs.")),
     ("The model", ("granlog.mobility.",)),
     ("Fits", ("granlog.fit.",)),
     ("Calibration", ("granlog.calibration.",)),
