@@ -71,6 +71,22 @@ class MissingExtraError(GranlogError, ImportError):
     The message names the extra to install, e.g. ``pip install 'granlog[plot]'``.
     """
 
+    @classmethod
+    def because(cls, what: str, exc: BaseException, install: str) -> MissingExtraError:
+        """The error for ``what`` failing with ``exc``, on one line, naming ``install``.
+
+        Parameters
+        ----------
+        what : str
+            What could not be used, e.g. ``"the benchmarks are not importable"``.
+        exc : BaseException
+            Why (the import error, or whatever a broken package raised).
+        install : str
+            The command that installs the missing extra.
+        """
+        reason = " ".join(f"{type(exc).__name__}: {exc}".split())
+        return cls(f"{what} ({reason}); install the extras: {install}")
+
 
 class SolverError(GranlogError, RuntimeError):
     """The model could not be solved (base of the model failures).

@@ -16,6 +16,7 @@ import numpy as np
 import xarray as xr
 
 from ..errors import FitError, SceneError
+from ..fit.interop import restore_statistics
 from ..scene import Scene
 from .core import _lmfit_model
 from .curve import ModelCurve
@@ -46,7 +47,6 @@ def calibration_result(cal: xr.Dataset) -> Any:
     FitError
         The calibration has no values (it did not converge).
     """
-    from lmfit.minimizer import MinimizerResult
     from lmfit.model import ModelResult
 
     if cal.attrs.get("granlog_kind") != "calibration":
@@ -75,16 +75,6 @@ def calibration_result(cal: xr.Dataset) -> Any:
     for k, p in enumerate(names):
         params[p].set(value=value[k])
         params[p].init_value = init[k]
-    errorbars = bool(np.all(np.isfinite(stderr)))
-    covar = None
-    if errorbars:
-        c = correl.copy()
-        np.fill_diagonal(c, 1.0)
-        covar = c * np.outer(stderr, stderr)
-        for i, a in enumerate(names):
-            params[a].stderr = float(stderr[i])
-            params[a].correl = {b: float(correl[i, j]) for j, b in enumerate(names)
-                                if j != i and np.isfinite(correl[i, j])}
     res = ModelResult(model, init_params, data=y, weights=weights, method="leastsq",
                       fcn_kws={"time": t}, nan_policy=model.nan_policy)
     res.userargs = (y, weights)
@@ -92,29 +82,7 @@ def calibration_result(cal: xr.Dataset) -> Any:
     res.init_values = dict(start)
     res.best_values = dict(zip(names, value.tolist(), strict=True))
     res.best_fit = cal["best_fit"].values.astype(np.float64)
-    w = 1.0 if weights is None else weights
-    res.residual = (res.best_fit - y) * w
+    res.residual = (res.best_fit - y) * (1.0 if weights is None else weights)
     res.init_fit = None
-    res.chisqr = float(cal["chisqr"])
-    res.redchi = float(cal["redchi"])
-    res.aic = float(cal["aic"])
-    res.bic = float(cal["bic"])
-    res.ndata = int(cal["ndata"])
-    res.nvarys = len(names)
-    res.nfree = res.ndata - len(names)
-    res.nfev = int(cal["nfev"])
-    res.var_names = names
-    res.covar = covar
-    res.errorbars = errorbars
-    res.success = True
-    res.aborted = False
-    res.message = str(cal["message"].item())
-    res.method = "leastsq"
-    sstot = float((((y - y.mean()) * w) ** 2).sum())
-    res.rsquared = 1.0 - float((res.residual ** 2).sum()) / max(np.finfo(float).tiny, sstot)
-    res.init_vals = list(res.init_values.items())
-    res.result = MinimizerResult()
-    res.result.params = res.params
-    if errorbars:
-        res.uvars = params.create_uvars(covar=covar)
+    restore_statistics(res, cal, names, stderr, correl)
     return res

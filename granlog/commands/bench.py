@@ -9,10 +9,9 @@ this command (:func:`run_cli`).
 from __future__ import annotations
 
 import argparse
-import sys
 
 from ..cli import main as cli_main
-from ..errors import SceneError
+from ..errors import MissingExtraError, SceneError
 
 __all__ = ["HELP", "INSTALL_HINT", "add_arguments", "main", "run_cli"]
 
@@ -37,13 +36,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "levels, paper, small-sweep, calibration); repeatable")
 
 
-def _unavailable(what: str, exc: BaseException) -> int:
-    """Print one line on stderr (what is missing, why, what to install); return 2."""
-    reason = " ".join(f"{type(exc).__name__}: {exc}".split())
-    print(f"granlog bench: {what} ({reason}); install the extras: {INSTALL_HINT}",
-          file=sys.stderr)
-    return 2
-
 
 def main(args: argparse.Namespace) -> int:
     """Run the benchmarks and print one status line per benchmark.
@@ -56,8 +48,8 @@ def main(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 when the benchmarks ran, 2 when they or matplotlib cannot be imported (one
-        line on stderr).
+        0 when the benchmarks ran, (missing benchmarks or matplotlib raise
+        :class:`~granlog.errors.MissingExtraError`: exit 2, one line).
 
     Raises
     ------
@@ -67,11 +59,13 @@ def main(args: argparse.Namespace) -> int:
     try:  # optional: imported here, never by the parser
         from granlog_benchmarks import BENCHMARKS, run_benchmarks  # noqa: PLC0415
     except Exception as exc:  # noqa: BLE001 (missing or broken: stop this command only)
-        return _unavailable("the benchmarks are not importable", exc)
+        raise MissingExtraError.because("the benchmarks are not importable", exc,
+                                                INSTALL_HINT) from exc
     try:
         import matplotlib  # noqa: F401, PLC0415 (every benchmark draws its plot)
     except Exception as exc:  # noqa: BLE001
-        return _unavailable("matplotlib is not importable", exc)
+        raise MissingExtraError.because("matplotlib is not importable", exc,
+                                                INSTALL_HINT) from exc
     if args.only:
         unknown = sorted(set(args.only) - set(BENCHMARKS))
         if unknown:

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
+
+from ..errors import MissingExtraError
 
 __all__ = ["HELP", "INSTALL_HINT", "add_arguments", "main"]
 
@@ -42,13 +43,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
 
-def _unavailable(what: str, exc: BaseException) -> int:
-    """Print one line on stderr (what is missing, why, what to install); return 2."""
-    reason = " ".join(f"{type(exc).__name__}: {exc}".split())
-    print(f"granlog validate: {what} ({reason}); install the extra: {INSTALL_HINT}",
-          file=sys.stderr)
-    return 2
-
 
 def main(args: argparse.Namespace) -> int:
     """Run the suite.
@@ -61,21 +55,24 @@ def main(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 when every asserted agreement holds, 1 when one fails, 2 when the suite or
-        one of its extras cannot be imported (one line on stderr).
+        0 when every asserted agreement holds, 1 when one fails (a missing suite or
+        extra raises :class:`~granlog.errors.MissingExtraError`: exit 2, one line).
     """
     os.environ.setdefault("FIPY_SOLVERS", "scipy")
     try:  # the suite and its extras are optional: imported here, never by the parser
         from granlog_validation.runner import main as run_main  # noqa: PLC0415
     except Exception as exc:  # noqa: BLE001 (missing or broken: stop this command only)
-        return _unavailable("the validation suite is not importable", exc)
+        raise MissingExtraError.because("the validation suite is not importable", exc,
+                                                INSTALL_HINT) from exc
     try:
         import fipy  # noqa: F401, PLC0415
     except Exception as exc:  # noqa: BLE001
-        return _unavailable("FiPy is not importable", exc)
+        raise MissingExtraError.because("FiPy is not importable", exc,
+                                                INSTALL_HINT) from exc
     if not getattr(args, "no_plots", False):
         try:
             import matplotlib  # noqa: F401, PLC0415
         except Exception as exc:  # noqa: BLE001
-            return _unavailable("matplotlib is not importable (or pass --no-plots)", exc)
+            raise MissingExtraError.because(
+                "matplotlib is not importable (or pass --no-plots)", exc, INSTALL_HINT) from exc
     return run_main(args)

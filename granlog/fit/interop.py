@@ -38,7 +38,7 @@ from .compare import _model
 from .core import FloatArray
 from .registry import get_law
 
-__all__ = ["model_result", "fitted_data"]
+__all__ = ["model_result", "fitted_data", "restore_statistics"]
 
 #: Relative difference between the rebuilt and the archived chi-square that is tolerated.
 CHISQR_RTOL = 1e-6
@@ -189,7 +189,6 @@ def model_result(fits: xr.Dataset, run: xr.Dataset | str | os.PathLike[str] | No
     >>> print(res.fit_report())
     >>> res.conf_interval(sigmas=[1, 2])
     """
-    from lmfit.minimizer import MinimizerResult
     from lmfit.model import ModelResult
 
     one = _one_fit(fits, selection)
@@ -219,20 +218,9 @@ def model_result(fits: xr.Dataset, run: xr.Dataset | str | os.PathLike[str] | No
         params[p].init_value = start
     var_names = [p for p in names if params[p].vary and params[p].expr is None]
     iv = [names.index(p) for p in var_names]
-    errorbars = bool(np.all(np.isfinite(stderr[iv])))
     for p in names:
         params[p].stderr = 0.0 if p not in var_names else None
         params[p].correl = None
-    covar = None
-    if errorbars:
-        s = stderr[iv]
-        c = correl[np.ix_(iv, iv)].copy()
-        np.fill_diagonal(c, 1.0)
-        covar = c * np.outer(s, s)
-        for a, i in zip(var_names, iv, strict=True):
-            params[a].stderr = float(stderr[i])
-            params[a].correl = {b: float(correl[i, j]) for b, j in zip(var_names, iv, strict=True)
-                                if b != a and np.isfinite(correl[i, j])}
 
     res = ModelResult(model, init_params, data=y, method="leastsq", fcn_kws={xname: x},
                       nan_policy=model.nan_policy)
@@ -243,32 +231,77 @@ def model_result(fits: xr.Dataset, run: xr.Dataset | str | os.PathLike[str] | No
     res.init_fit = model.eval(init_params, **{xname: x})
     res.best_fit = model.eval(params, **{xname: x})
     res.residual = model._residual(params, y, None, **{xname: x})
-    res.chisqr = float(one["chisqr"])
-    res.redchi = float(one["redchi"])
-    res.aic = float(one["aic"])
-    res.bic = float(one["bic"])
-    res.ndata = ndata
-    res.nvarys = len(var_names)
-    res.nfree = ndata - len(var_names)
-    res.nfev = int(one["nfev"])
-    res.var_names = var_names
-    res.covar = covar
-    res.errorbars = errorbars
-    res.success = True
-    res.aborted = False
-    res.message = str(one["message"].item())
-    res.method = "leastsq"
-    sstot = float(((y - y.mean()) ** 2).sum())
-    res.rsquared = 1.0 - float((res.residual**2).sum()) / max(np.finfo(float).tiny, sstot)
-    res.init_vals = list(res.init_values.items())
-    res.result = MinimizerResult()
-    res.result.params = res.params
-    if errorbars:
-        res.uvars = params.create_uvars(covar=covar)
+    restore_statistics(res, one, var_names, stderr[iv], correl[np.ix_(iv, iv)])
 
     rebuilt = float(np.sum(res.residual**2))
     if not np.isclose(rebuilt, res.chisqr, rtol=CHISQR_RTOL, atol=0.0):
         raise FitError(f"model_result: the run does not hold the data of the fit at "
                        f"{selection}: chi-square {rebuilt:.6g} from the run, {res.chisqr:.6g} "
                        "in the fits (pass run= the run that was fitted)")
+    return res
+
+
+def restore_statistics(res: Any, one: xr.Dataset, var_names: list[str],
+                       stderr: np.ndarray, correl: np.ndarray) -> Any:
+    """Put an archived fit's statistics back on a rebuilt lmfit ``ModelResult``.
+
+    ``res`` must already hold its parameters (``res.params``), data (``res.data``),
+    weights (``res.weights``) and weighted residual (``res.residual``); this sets the
+    standard errors, correlations and covariance of ``var_names``, the fit statistics
+    of ``one`` (``chisqr``, ``redchi``, ``aic``, ``bic``, ``ndata``, ``nfev``,
+    ``message``), R-squared and the uncertainties lmfit's ``eval_uncertainty`` needs.
+
+    Parameters
+    ----------
+    res : lmfit.model.ModelResult
+        The rebuilt result (changed in place).
+    one : xarray.Dataset
+        The archived fit (one slice of a fit archive, or a calibration).
+    var_names : list of str
+        The varied parameters, in the order of ``stderr`` and ``correl``.
+    stderr, correl : numpy.ndarray
+        Their standard errors (n,) and correlations (n, n); NaN when not estimated.
+
+    Returns
+    -------
+    lmfit.model.ModelResult
+        ``res``.
+    """
+    from lmfit.minimizer import MinimizerResult
+
+    params = res.params
+    errorbars = bool(np.all(np.isfinite(stderr)))
+    covar = None
+    if errorbars:
+        c = np.array(correl, dtype=np.float64)
+        np.fill_diagonal(c, 1.0)
+        covar = c * np.outer(stderr, stderr)
+        for i, a in enumerate(var_names):
+            params[a].stderr = float(stderr[i])
+            params[a].correl = {b: float(correl[i, j]) for j, b in enumerate(var_names)
+                                if j != i and np.isfinite(correl[i, j])}
+    y = np.asarray(res.data, dtype=np.float64)
+    w = 1.0 if res.weights is None else res.weights
+    res.chisqr = float(one["chisqr"])
+    res.redchi = float(one["redchi"])
+    res.aic = float(one["aic"])
+    res.bic = float(one["bic"])
+    res.ndata = int(one["ndata"])
+    res.nvarys = len(var_names)
+    res.nfree = res.ndata - len(var_names)
+    res.nfev = int(one["nfev"])
+    res.var_names = list(var_names)
+    res.covar = covar
+    res.errorbars = errorbars
+    res.success = True
+    res.aborted = False
+    res.message = str(one["message"].item())
+    res.method = "leastsq"
+    sstot = float((((y - y.mean()) * w) ** 2).sum())
+    res.rsquared = 1.0 - float((res.residual**2).sum()) / max(np.finfo(float).tiny, sstot)
+    res.init_vals = list(res.init_values.items())
+    res.result = MinimizerResult()
+    res.result.params = params
+    if errorbars:
+        res.uvars = params.create_uvars(covar=covar)
     return res
