@@ -48,6 +48,7 @@ import xarray as xr
 
 from ..cf import COORD_META
 from ..errors import SceneError
+from ..provenance import check_consistent
 from .attrs import fit_globals
 from .core import Errors, FloatArray, Refine, Separable, fit_along, refine_separable
 from .laws import (
@@ -518,6 +519,7 @@ def compare_tasks(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
         ``finish``, which ranks their results into the :func:`compare_laws` dataset.
     """
 
+    check_consistent(ds, "the run")  # e.g. runs concatenated with xr.open_mfdataset
     laws = list(RELAXATION_LAWS if laws is None else ([laws] if isinstance(laws, str)
                                                        else laws))
     if not laws:
