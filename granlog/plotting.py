@@ -48,6 +48,8 @@ __all__ = [
     "LAW_STYLE",
     "figure",
     "save",
+    "preload",
+    "margins",
     "initial_state",
     "plot_profiles",
     "plot_density",
@@ -131,6 +133,22 @@ def save(fig: Figure, path: PathLike | None, *, dpi: int = 120) -> Figure:
     return fig
 
 
+def preload() -> None:
+    """Load matplotlib's Agg backend and fill its font and mathtext caches once.
+
+    For a process about to fork workers that draw (the paper job): they start with
+    matplotlib ready instead of each loading it.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = figure(figsize=(1.0, 1.0), layout=None)
+    ax = fig.subplots()
+    ax.set_ylabel(r"$\rho(t)$")
+    ax.set_title("0.5", fontsize=10)
+    ax.set_xlabel("t", fontsize=7)
+    FigureCanvasAgg(fig).draw()
+
+
 def margins(fig: Figure, *, left: float = 0.7, right: float = 0.15, bottom: float = 0.55,
             top: float = 0.35, wspace: float | None = None, hspace: float | None = None
             ) -> Figure:
@@ -177,28 +195,45 @@ def _grid_shape(fig: Figure) -> tuple[int, int]:
     return 1, 1
 
 
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+
+
+def _power_label(v: float, pos: int | None = None) -> str:
+    """``10⁻⁴``, ``2×10⁵``, ``−10³``, ``0``: a power of ten in plain text (no mathtext,
+    whose parsing is a large part of a figure's cost)."""
+    if v == 0 or not np.isfinite(v):
+        return "0"
+    sign = "−" if v < 0 else ""
+    k = int(np.floor(np.log10(abs(v)) + 1e-9))
+    m = abs(v) / 10.0**k
+    mant = "" if abs(m - 1.0) < 1e-6 else f"{m:.3g}×"
+    return f"{sign}{mant}10{str(k).translate(_SUPERSCRIPT)}"
+
+
 def _log_x(ax: Any, lo: float, hi: float) -> None:
-    """A log x axis with explicit decade ticks (and 2, 5 between when it spans < 1.5)."""
-    from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullLocator
+    """A log x axis with explicit ticks: decades (every second or third one over many
+    decades), with 2 and 5 between as labelled ticks under 1.5 decades and as minor
+    ticks under 4."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter, NullLocator
 
     ax.set_xscale("log")
     span = np.log10(hi / lo) if lo > 0 and hi > lo else np.inf
     if span < 1.5:
         ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
-        ax.xaxis.set_major_formatter(LogFormatterSciNotation(
-            labelOnlyBase=False, minor_thresholds=(np.inf, np.inf)))
         ax.xaxis.set_minor_locator(NullLocator())
     else:
         step = max(1, int(np.ceil(span / 7)))
         ax.xaxis.set_major_locator(LogLocator(base=10.0 ** step, subs=(1.0,)))
-        ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(1.0,)) if step > 1 else
-                                   LogLocator(base=10.0, subs=(2.0, 5.0)))
+        ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)) if span < 4
+                                   else NullLocator())
+    ax.xaxis.set_major_formatter(FuncFormatter(_power_label))
+    ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def _symlog_y(ax: Any, linthresh: float, values: npt.ArrayLike) -> None:
     """A symmetric-log y axis with ticks at 0 and +-10^k, at most three decades apart
     per side (no minor ticks: each tick of a symmetric-log axis is costly to lay out)."""
-    from matplotlib.ticker import FixedLocator, NullLocator
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
 
     ax.set_yscale("symlog", linthresh=linthresh)
     v = np.abs(np.asarray(values, dtype=float))
@@ -210,6 +245,7 @@ def _symlog_y(ax: Any, linthresh: float, values: npt.ArrayLike) -> None:
     ks = list(range(k_hi, k_lo - 1, -step))[::-1]
     ticks = [0.0] + [s * 10.0 ** k for k in ks for s in (1.0, -1.0)]
     ax.yaxis.set_major_locator(FixedLocator(sorted(ticks)))
+    ax.yaxis.set_major_formatter(FuncFormatter(_power_label))
     ax.yaxis.set_minor_locator(NullLocator())
 
 
@@ -569,7 +605,7 @@ def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, 
     for law in laws:
         names = [p for p, u in zip(res["param"].values, res["has_param"].sel(law=law).values,
                                    strict=True) if u]
-        r = res.sel(law=law).isel(pick)
+        r = res[[var, "success"]].sel(law=law).isel(pick)
         if "window" not in r.dims:
             r = r.expand_dims("window")
         ends[law] = (names, r[var].sel(param=names).transpose(*order, "param").values)

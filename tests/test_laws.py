@@ -219,6 +219,32 @@ def test_eager_and_chunked_give_identical_numbers():
         xr.testing.assert_identical(a[v], b[v])
 
 
+def _data_vars_identical(a, b):
+    """Every variable and coordinate bit-identical (attrs hold creation times)."""
+    a, b = a.copy(), b.copy()
+    a.attrs, b.attrs = {}, {}
+    xr.testing.assert_identical(a, b)
+
+
+def test_workers_and_tasks_give_identical_numbers():
+    """The fits on 2 worker processes, or run as compare_tasks by hand, give the
+    comparison of the in-process path bit for bit (the same function fits each group)."""
+    curves = [_relax_curve("knight", T), _relax_curve("power", T), _relax_curve("knight", T)]
+    ds = _dataset(curves, T, "time", "density", noise=1e-4)
+    ds["mass"] = ("seed", [512.0, 512.0, 512.0])  # Eq. (28)/(30)'s theory constants too
+    kw = dict(laws=["knight", "power", "asymptotic"], window=[2, 6], restarts=1)
+    a = granlog.compare_laws(ds, **kw)
+    assert "rms_theory" in a
+    _data_vars_identical(a, granlog.compare_laws(ds, workers=2, **kw))
+    tasks = granlog.fit.compare.compare_tasks(ds, **kw)
+    assert len(tasks.calls) == 2 * 3  # one per (law, window)
+    _data_vars_identical(a, tasks.finish([call() for call in tasks.calls]))
+    # a chunked run (its own Dask graph) with the theory's constants
+    _data_vars_identical(a, granlog.compare_laws(ds.chunk({"seed": 1}), **kw))
+    with pytest.raises(granlog.SceneError, match="workers"):
+        granlog.compare_laws(ds, workers=0, **kw)
+
+
 def test_sweep_dimension_gamma_is_fixed_per_member():
     gammas = [0.5, 1.0, 2.0]
     curves = np.stack([[asymptotic(T, 0.0053, 13.0, g)] * 2 for g in gammas])

@@ -50,7 +50,13 @@ from ..fit.profile import fit_profile
 from ..fit.report import format_value, text_report
 from ..fit.summary import ensemble_summary
 from ..outputs import check_folder, write_text
-from ..plotting import plot_compare, plot_density, plot_profile_fits, plot_profiles
+from ..plotting import (
+    plot_compare,
+    plot_density,
+    plot_profile_fits,
+    plot_profiles,
+    preload,
+)
 from ..progress import status
 from ..scene import Scene, log_times
 
@@ -222,10 +228,32 @@ def _compute(tasks: list[Any], workers: int) -> list[Any]:
         return list(dask.compute(*tasks, scheduler="processes", num_workers=workers))
 
 
-def _profile_fits(ds3: xr.Dataset, times: tuple[float, ...]) -> tuple[xr.Dataset, xr.Dataset]:
-    """The headline Eq. (13) fits of the Fig. 3 run and their summary."""
+def _knight_job(ds2: xr.Dataset, setup: PaperSetup, source: str, path: Path,
+                path_log: Path) -> Variants:
+    """:func:`knight_variants`; the first two (equally spaced, log-spaced) archived."""
+    variants = knight_variants(ds2, setup)
+    for (fits, _), where in zip(variants.values(), (path, path_log), strict=False):
+        fits.attrs["source_path"] = source
+        to_netcdf(fits, where)
+    return variants
+
+
+def _profile_job(ds3: xr.Dataset, times: tuple[float, ...], source: str, path: Path
+                 ) -> tuple[xr.Dataset, xr.Dataset]:
+    """The headline Eq. (13) fits of the Fig. 3 run (archived) and their summary."""
     prof = fit_profile(ds3, times=list(times))
-    return prof, ensemble_summary(prof, ds3)
+    prof.attrs["source_path"] = source
+    psum = ensemble_summary(prof, ds3)
+    to_netcdf(prof, path)
+    return prof, psum
+
+
+def _compare_job(finish: Any, results: list[Any], source: str, path: Path) -> xr.Dataset:
+    """The law comparison from its fits, archived."""
+    cmp2 = finish(results)
+    cmp2.attrs["source_path"] = source
+    to_netcdf(cmp2, path)
+    return cmp2
 
 
 def _draw(plot: Any, *args: Any, **kwargs: Any) -> None:
@@ -391,32 +419,29 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     # Eq. (1) against its rivals on the Fig. 2 run (log-spaced times), one task per
     # (law, window); the fits of Eq. (1) and (13) and the figures are tasks next to them
     ctasks = compare_tasks(lg2, restarts=1)
-    variants_t = delayed(knight_variants)(ds2, setup)
-    prof_t = delayed(_profile_fits)(ds3, setup.fig3_times)
+    src2, src3 = str(paths["fig2-run"].resolve()), str(paths["fig3-run"].resolve())
+    names = ("fig2-knight", "fig2-knight-log", "fig3-profile", "fig2-compare")
+    paths.update({n: out / f"{n}.nc" for n in names})
+    variants_t = delayed(_knight_job)(ds2, setup, src2, paths["fig2-knight"],
+                                      paths["fig2-knight-log"])
+    prof_t = delayed(_profile_job)(ds3, setup.fig3_times, src3, paths["fig3-profile"])
     pvariants_t = delayed(profile_variants)(ds3, setup.fig3_times)
-    cmp_t = delayed(ctasks.finish)([delayed(call, pure=False)() for call in ctasks.calls])
+    cmp_t = delayed(_compare_job)(ctasks.finish, [delayed(call, pure=False)()
+                                                  for call in ctasks.calls],
+                                  src2, paths["fig2-compare"])
     drawn = [
         delayed(_draw)(plot_profiles, ds2, path=paths["fig1"]),
         delayed(_draw_fig2)(ds2, variants_t, setup.log_times, paths["fig2"], ref2),
         delayed(_draw_fig3)(ds3, prof_t, paths["fig3"], setup.reference3 or None),
         delayed(_draw)(plot_compare, cmp_t, lg2, paths["laws"]),
     ]
+    if workers > 1:
+        preload()  # the forked workers start with matplotlib loaded
     variants, (prof, psum), pvariants, cmp2, *_ = _compute(
         [variants_t, prof_t, pvariants_t, cmp_t, *drawn], workers)
 
-    say("archives and report")
-    labels = list(variants)
-    knight, ksum = variants[labels[0]]
-    knight_log, _ = variants[labels[1]]
-    for fits in (knight, knight_log):
-        fits.attrs["source_path"] = str(paths["fig2-run"].resolve())
-    paths["fig2-knight"] = to_netcdf(knight, out / "fig2-knight.nc")
-    paths["fig2-knight-log"] = to_netcdf(knight_log, out / "fig2-knight-log.nc")
-    prof.attrs["source_path"] = str(paths["fig3-run"].resolve())
-    psum.attrs["source_path"] = prof.attrs["source_path"]  # the summary carries its fits' attrs
-    paths["fig3-profile"] = to_netcdf(prof, out / "fig3-profile.nc")
-    cmp2.attrs["source_path"] = str(paths["fig2-run"].resolve())
-    paths["fig2-compare"] = to_netcdf(cmp2, out / "fig2-compare.nc")
+    say("report")
+    knight, ksum = next(iter(variants.values()))
 
     paths["fits"] = out / "fits.txt"
     write_text(paths["fits"], text_report(knight, ksum) + "\n\n" + text_report(prof, psum),
