@@ -339,7 +339,7 @@ def plot_profiles(ds: xr.Dataset, *, seed: int | None = None,
     margins(fig, left=0.6, right=0.25, bottom=0.5, top=0.6, wspace=0.35)
     for k, (ax, (title, rho)) in enumerate(zip(axes, panels, strict=True)):
         ax.plot(z, rho, lw=0.6, color="k")
-        ax.set_title(f"({chr(97 + k)}) {title}", fontsize=9)
+        ax.set_title(f"({chr(97 + k)}) {title}", fontsize=9, y=1.0)
         ax.set_xlabel("z")
         ax.set_xlim(0, z[-1] + 1)
         ax.set_ylim(-0.02, 1.05)
@@ -420,7 +420,8 @@ def plot_density(ds: xr.Dataset, fits: xr.Dataset | None = None, *, seed: int | 
     rax.set_xlabel("t since the origin" if "t_origin" in ds else "t")
     rax.set_ylabel("residual")
     ax.set_title(f"average density, L = {ds.sizes.get('z', ds.attrs.get('L'))}, gamma = "
-                 f"{ds.attrs.get('gamma')}, D = {ds.attrs.get('D')}", fontsize=10)
+                 f"{ds.attrs.get('gamma')}, D = {ds.attrs.get('D')}", fontsize=10, y=1.0)
+    rax.set_title("", y=1.0)  # fixed title positions: no search for overlapping ticks
     return save(fig, path)
 
 
@@ -502,7 +503,7 @@ def plot_profile_fits(ds: xr.Dataset, fits: xr.Dataset | None = None, *,
     ax.set_ylabel(r"$\rho_p(z, t)$")
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title(f"particle-phase profiles and Eq. (13), gamma = {ds.attrs.get('gamma')}, "
-                 f"{_seed_label(ds, seed)}", fontsize=10)
+                 f"{_seed_label(ds, seed)}", fontsize=10, y=1.0)
     return save(fig, path)
 
 
@@ -647,7 +648,8 @@ def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, 
         _symlog_y(bot, linthresh, np.concatenate(resid) if resid else [])
         bot.axhline(0.0, color="0.5", lw=0.5)
         top.set_title(str(res["window_label"].values[w]) if "window_label" in res.coords
-                      else "", fontsize=10)
+                      else "", fontsize=10, y=1.0)  # fixed: no search for overlapping ticks
+        bot.set_title("", y=1.0)
         bot.set_xlabel("t (since the origin)")
         if w == 0:
             top.set_ylabel(r"$\rho(t)$")
