@@ -18,7 +18,6 @@ The machine is shared: the load average is recorded at the start and the end.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,8 @@ from typing import Any
 import numpy as np
 
 from granlog.outputs import save_figure, write_text
+
+from ._machine import load, record
 
 __all__ = ["main", "setting", "GOAL_SECONDS"]
 
@@ -85,7 +86,7 @@ def main(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    load_start = os.getloadavg()
+    load_start = load()
     scene, data = setting(quick)
     # one evaluation first: the compiled kernels load (cache or compile) outside the timing
     t0 = time.perf_counter()
@@ -101,8 +102,7 @@ def main(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
     values = {str(p): (float(v), float(e)) for p, v, e in zip(
         cal["param"].values, cal["value"].values, cal["stderr"].values, strict=True)}
     res: dict[str, Any] = {
-        "machine": {"cores": os.cpu_count(), "load_start": load_start,
-                    "load_end": os.getloadavg()},
+        "machine": record(load_start),
         "setting": {"L": L, "seeds": seeds, "t_max": t_max, "points": n, "truth": TRUTH,
                     "noise": NOISE, "solver": cal.attrs["solver"],
                     "rtol": cal.attrs["solver_rtol"], "atol": cal.attrs["solver_atol"]},

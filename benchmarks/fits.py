@@ -37,6 +37,8 @@ import numpy as np
 
 from granlog.outputs import save_figure, write_text
 
+from ._machine import describe, load, record
+
 __all__ = ["main", "synthetic_archive"]
 
 #: (L, seeds, t_max, n_times) of the run fitted in (1) and (2)
@@ -272,10 +274,7 @@ def _markdown(res):
         "Command: `granlog bench --only fits" + (" --quick" if res["quick"] else "")
         + " -o bench-out`",
         "",
-        f"Machine: {m['cores']} cores; load average (1, 5, 15 min) at start "
-        f"{', '.join(f'{v:.2f}' for v in m['load_start'])}, at end "
-        f"{', '.join(f'{v:.2f}' for v in m['load_end'])} (shared: wall times are noisy; "
-        "every figure is the best of its repeats).",
+        describe(m, "shared: wall times are noisy; every figure is the best of its repeats"),
         "",
         f"## Cost per fit: a run of {fc['seeds']} seeds, L = {fc['L']}, t_max = {t_max:g}, "
         f"{fc['times']} distinct log-spaced output times (origin at gap 0.8)",
@@ -331,13 +330,12 @@ def main(out_dir, quick=False):
     """Run the measurements and write fits.md/json/png into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    load_start = os.getloadavg()
+    load_start = load()
     ds = _run(quick)
     costs = _fit_costs(ds, 3 if quick else 5)
     with tempfile.TemporaryDirectory(prefix="granlog-fits-") as tmp:
         procs = _processes(quick, tmp)
-    res = {"machine": {"cores": os.cpu_count(), "load_start": load_start,
-                       "load_end": os.getloadavg()},
+    res = {"machine": record(load_start),
            "costs": costs, "processes": procs, "quick": quick}
     write_text(out / "fits.md", _markdown(res))
     write_text(out / "fits.json", json.dumps(res, indent=2, default=float))

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -33,6 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from granlog.outputs import save_figure, write_text
+
+from ._machine import describe, load, record
 
 __all__ = ["main", "SIZES"]
 
@@ -207,9 +208,7 @@ def _markdown(res):
         "",
         f"Command: `granlog bench --only levels{q} -o bench-out`",
         "",
-        f"Machine: {m['cores']} cores; load average (1, 5, 15 min) at start "
-        f"{', '.join(f'{v:.2f}' for v in m['load_start'])}, at end "
-        f"{', '.join(f'{v:.2f}' for v in m['load_end'])} (shared: wall times are noisy).",
+        describe(m),
         "",
         f"## Every level against the map: L = {lv['L']}, gamma = 1, D = 1, origin = gap, "
         f"{lv['seeds']} seeds, t to {lv['t_max']:g} ({lv['times']} output times)",
@@ -256,14 +255,13 @@ def main(out_dir, quick=False):
     """Run the measurements and write levels.md/json/png into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    load_start = os.getloadavg()
+    load_start = load()
     levels = _levels(quick)
     hybrid = _hybrid_long(quick)
     best = [r for r in hybrid["rows"] if r["meets_goal"]]
     goal = (f"met (t_switch = {best[0]['t_switch']:g}: error {best[0]['error_last']:.2g}, "
             f"{best[0]['speedup']:.0f}x)" if best else "NOT met")
-    res = {"machine": {"cores": os.cpu_count(), "load_start": load_start,
-                       "load_end": os.getloadavg()},
+    res = {"machine": record(load_start),
            "levels": levels, "hybrid": hybrid, "quick": quick, "goal": goal}
     write_text(out / "levels.md", _markdown(res))
     write_text(out / "levels.json", json.dumps(res, indent=2, default=float))

@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import os
 import re
 import sys
 import tempfile
@@ -30,6 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from granlog.outputs import save_figure, write_text
+
+from ._machine import describe, load, record
 
 __all__ = ["main", "GOAL"]
 
@@ -89,9 +90,7 @@ def _markdown(res):
         "",
         f"Command: `granlog bench --only paper{q} -o bench-out`",
         "",
-        f"Machine: {m['cores']} cores; load average (1, 5, 15 min) at start "
-        f"{', '.join(f'{v:.2f}' for v in m['load_start'])}, at end "
-        f"{', '.join(f'{v:.2f}' for v in m['load_end'])} (shared: wall times are noisy).",
+        describe(m),
         "",
         f"Scenes: {res['scenes']}, 4 seeds. Best of {res['repeats']} alternated repeats.",
         "",
@@ -119,7 +118,7 @@ def main(out_dir, quick=False):
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    load_start = os.getloadavg()
+    load_start = load()
     setup = paper_setup(quick=quick, seeds=4)
     repeats = 2
     sims, jobs, stages = [], [], []
@@ -132,8 +131,7 @@ def main(out_dir, quick=False):
             stages.append(st)
     scenes = (f"fig2 L = {setup.fig2.L}, t to {setup.fig2.t_max:g}; fig3 L = {setup.fig3.L}, "
               f"t to {max(setup.fig3_times):g}")
-    res = {"machine": {"cores": os.cpu_count(), "load_start": load_start,
-                       "load_end": os.getloadavg()},
+    res = {"machine": record(load_start),
            "quick": quick, "repeats": repeats, "scenes": scenes,
            "simulations_all_s": sims, "job_all_s": jobs,
            "simulations_s": min(sims), "job_s": min(jobs), "ratio": min(jobs) / min(sims),

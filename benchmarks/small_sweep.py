@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -25,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from granlog.outputs import save_figure, write_text
+
+from ._machine import describe, load, record
 
 __all__ = ["main", "GOAL"]
 
@@ -94,9 +95,7 @@ def _markdown(res):
         "",
         f"Command: `granlog bench --only small-sweep{q} -o bench-out`",
         "",
-        f"Machine: {m['cores']} cores; load average (1, 5, 15 min) at start "
-        f"{', '.join(f'{v:.2f}' for v in m['load_start'])}, at end "
-        f"{', '.join(f'{v:.2f}' for v in m['load_end'])} (shared: wall times are noisy).",
+        describe(m),
         "",
         f"Sweep: {res['scene']}. Best of {res['repeats']} alternated repeats; the sweep's "
         f"members are bitwise the plain runs: {res['bitwise']}.",
@@ -124,7 +123,7 @@ def main(out_dir, quick=False):
     """Time the sweep and its plain runs; write small_sweep.md/json/png into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    load_start = os.getloadavg()
+    load_start = load()
     scene = _scene(quick)
     _plain(scene)  # warm
     repeats = 3 if quick else 5
@@ -142,8 +141,7 @@ def main(out_dir, quick=False):
     if not quick and importlib.util.find_spec("distributed") is not None:
         cluster, _, ds = _sweep(scene, workers=2)
         same = same and _same(ds, plain)
-    res = {"machine": {"cores": os.cpu_count(), "load_start": load_start,
-                       "load_end": os.getloadavg()},
+    res = {"machine": record(load_start),
            "quick": quick, "repeats": repeats, "bitwise": bool(same),
            "scene": f"gamma = {list(GAMMAS)}, L = {scene.L}, 4 seeds, t to {scene.t_max:g}, "
                     "origin = gap",
