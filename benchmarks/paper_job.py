@@ -10,6 +10,9 @@ alternated so that both see the same load, best of the repeats:
 - ``simulations``: ``granlog.run`` + ``granlog.to_netcdf`` of the two scenes of
   :func:`granlog.studies.paper.paper_setup` (what ``granlog run`` does with them).
 
+The job's stages come from its status lines; the seconds of each task of its graph of
+fits and figures (run on 2 processes after the simulations) from dask's Profiler.
+
 The machine is shared: the load average is recorded at the start and the end.
 ``granlog bench --only paper [--quick] -o bench-out``; writes ``paper_job.md``,
 ``paper_job.json`` and ``paper_job.png`` into ``bench-out/paper``.
@@ -50,20 +53,41 @@ def _simulations(setup, out):
 _STAGE = re.compile(r"^\[granlog paper\s+([\d.]+) s\] (.*)$")
 
 
+def _tasks(results):
+    """Seconds per task of the job's dask graph (submission to result), grouped."""
+    secs = {}
+    for r in results:
+        secs[str(r.key)] = secs.get(str(r.key), 0.0) + (r.end_time - r.start_time)
+    fits = {k: v for k, v in secs.items() if k.startswith("compare fit: ")}
+    rows = []
+    if fits:
+        top = sorted(fits.items(), key=lambda kv: -kv[1])[:2]
+        rows.append({"task": f"compare_laws fits ({len(fits)} (law, window) groups; largest: "
+                             + ", ".join(f"{k[len('compare fit: '):]} {v:.2f} s"
+                                         for k, v in top) + ")",
+                     "seconds": sum(fits.values())})
+    rows += [{"task": k, "seconds": v} for k, v in secs.items() if k not in fits]
+    rows.append({"task": "all tasks", "seconds": sum(secs.values())})
+    return rows
+
+
 def _job(quick, out):
-    """Wall time of the job, and its stages from the job's own status lines."""
+    """Wall time of the job, its stages (from its status lines) and the seconds of each
+    task of its graph of fits and figures (dask's Profiler)."""
+    from dask.diagnostics import Profiler
+
     from granlog.studies.paper import reproduce_paper
 
     err = io.StringIO()
     t0 = time.perf_counter()
-    with contextlib.redirect_stderr(err):  # the status lines carry the stage times
+    with contextlib.redirect_stderr(err), Profiler() as prof:  # status lines: stage times
         reproduce_paper(out, quick=quick, seeds=4, progress=True)
     wall = time.perf_counter() - t0
     marks = [(float(m.group(1)), m.group(2)) for m in map(_STAGE.match, err.getvalue()
                                                           .splitlines()) if m]
     stages = [{"stage": what.split(":")[0], "seconds": nxt - t}
               for (t, what), (nxt, _) in zip(marks, marks[1:], strict=False)]
-    return wall, stages
+    return wall, stages, _tasks(prof.results)
 
 
 def _plot(res, path):
@@ -109,6 +133,13 @@ def _markdown(res):
         "|---|---:|",
         *[f"| {st['stage']} | {st['seconds']:.2f} |" for st in res["stages"]],
         "",
+        "Tasks of its graph of fits and figures (after the simulations; seconds from "
+        "submission to result, dask's Profiler; on 2 processes they overlap):",
+        "",
+        "| task | s |",
+        "|---|---:|",
+        *[f"| {t['task']} | {t['seconds']:.2f} |" for t in res["tasks"]],
+        "",
     ])
 
 
@@ -121,21 +152,22 @@ def main(out_dir, quick=False):
     load_start = load()
     setup = paper_setup(quick=quick, seeds=4)
     repeats = 2
-    sims, jobs, stages = [], [], []
+    sims, jobs, stages, tasks = [], [], [], []
     with tempfile.TemporaryDirectory(prefix="granlog-paper-") as tmp:
         _simulations(setup, tmp)  # warm: compiled kernels, imports
         for k in range(repeats):
             sims.append(_simulations(setup, tmp))
-            wall, st = _job(quick, Path(tmp) / f"job{k}")
+            wall, st, tk = _job(quick, Path(tmp) / f"job{k}")
             jobs.append(wall)
             stages.append(st)
+            tasks.append(tk)
     scenes = (f"fig2 L = {setup.fig2.L}, t to {setup.fig2.t_max:g}; fig3 L = {setup.fig3.L}, "
               f"t to {max(setup.fig3_times):g}")
     res = {"machine": record(load_start),
            "quick": quick, "repeats": repeats, "scenes": scenes,
            "simulations_all_s": sims, "job_all_s": jobs,
            "simulations_s": min(sims), "job_s": min(jobs), "ratio": min(jobs) / min(sims),
-           "stages": stages[int(np.argmin(jobs))]}
+           "stages": stages[int(np.argmin(jobs))], "tasks": tasks[int(np.argmin(jobs))]}
     write_text(out / "paper_job.md", _markdown(res))
     write_text(out / "paper_job.json", json.dumps(res, indent=2, default=float))
     _plot(res, out / "paper_job.png")

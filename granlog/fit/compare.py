@@ -38,7 +38,7 @@ import math
 import multiprocessing
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 from typing import Any, TypeAlias, cast
 
@@ -493,12 +493,14 @@ class CompareTasks:
     ``finish([call() for call in calls])`` is ``compare_laws(...)`` (the same numbers
     whichever process runs each call); ``calls`` are picklable, one per (law, window)
     group (per law for profile laws), for a graph of one's own (e.g. dask's processes
-    scheduler next to other work). ``workers`` is the ``workers`` asked for.
+    scheduler next to other work). ``labels`` name the groups (``"knight, last 1
+    decade"``), ``workers`` is the ``workers`` asked for.
     """
 
     calls: list[Call]
     finish: Callable[[Sequence[tuple[xr.Dataset, int]]], xr.Dataset]
     workers: int = 1
+    labels: list[str] = field(default_factory=list)
 
 
 def compare_tasks(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
@@ -546,9 +548,14 @@ def compare_tasks(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
                                            fit_kws, errors, refine)
     else:
         calls, inner = _compare_profiles(ds, y, laws, times, restarts, fit_kws, errors, refine)
+    if kind == "relaxation":
+        labels = [f"{n}, {w['label']}" for w in compare_windows(ds["time"].values, window)
+                  for n in laws]
+    else:
+        labels = list(laws)
     return CompareTasks(calls, partial(_compare_result, inner=inner, ds=ds, kind=kind,
                                        variable=variable, laws=laws, projection=projection,
-                                       ensemble_dim=ensemble_dim), int(workers))
+                                       ensemble_dim=ensemble_dim), int(workers), labels)
 
 
 def _compare_result(results: Sequence[tuple[xr.Dataset, int]], *,

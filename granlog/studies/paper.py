@@ -225,7 +225,8 @@ def _compute(tasks: list[Any], workers: int) -> list[Any]:
     ctx = "fork" if (sys.platform.startswith("linux")
                      and "fork" in multiprocessing.get_all_start_methods()) else "spawn"
     with dask.config.set({"multiprocessing.context": ctx}):
-        return list(dask.compute(*tasks, scheduler="processes", num_workers=workers))
+        return list(dask.compute(*tasks, scheduler="processes", num_workers=workers,
+                                 chunksize=1))  # one task at a time: the fits vary 20x
 
 
 def _knight_job(ds2: xr.Dataset, setup: PaperSetup, source: str, path: Path,
@@ -422,18 +423,26 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     src2, src3 = str(paths["fig2-run"].resolve()), str(paths["fig3-run"].resolve())
     names = ("fig2-knight", "fig2-knight-log", "fig3-profile", "fig2-compare")
     paths.update({n: out / f"{n}.nc" for n in names})
+    # the task names are what a dask profiler shows (benchmarks/paper_job.py)
     variants_t = delayed(_knight_job)(ds2, setup, src2, paths["fig2-knight"],
-                                      paths["fig2-knight-log"])
-    prof_t = delayed(_profile_job)(ds3, setup.fig3_times, src3, paths["fig3-profile"])
-    pvariants_t = delayed(profile_variants)(ds3, setup.fig3_times)
-    cmp_t = delayed(_compare_job)(ctasks.finish, [delayed(call, pure=False)()
-                                                  for call in ctasks.calls],
-                                  src2, paths["fig2-compare"])
+                                      paths["fig2-knight-log"],
+                                      dask_key_name="Eq. (1) fits and variants")
+    prof_t = delayed(_profile_job)(ds3, setup.fig3_times, src3, paths["fig3-profile"],
+                                   dask_key_name="Eq. (13) fits")
+    pvariants_t = delayed(profile_variants)(ds3, setup.fig3_times,
+                                            dask_key_name="Eq. (13) variants")
+    fits_t = [delayed(call, pure=False)(dask_key_name=f"compare fit: {label}")
+              for call, label in zip(ctasks.calls, ctasks.labels, strict=True)]
+    cmp_t = delayed(_compare_job)(ctasks.finish, fits_t, src2, paths["fig2-compare"],
+                                  dask_key_name="compare ranking")
     drawn = [
-        delayed(_draw)(plot_profiles, ds2, path=paths["fig1"]),
-        delayed(_draw_fig2)(ds2, variants_t, setup.log_times, paths["fig2"], ref2),
-        delayed(_draw_fig3)(ds3, prof_t, paths["fig3"], setup.reference3 or None),
-        delayed(_draw)(plot_compare, cmp_t, lg2, paths["laws"]),
+        delayed(_draw)(plot_profiles, ds2, path=paths["fig1"], dask_key_name="figure 1"),
+        delayed(_draw_fig2)(ds2, variants_t, setup.log_times, paths["fig2"], ref2,
+                            dask_key_name="figure 2"),
+        delayed(_draw_fig3)(ds3, prof_t, paths["fig3"], setup.reference3 or None,
+                            dask_key_name="figure 3"),
+        delayed(_draw)(plot_compare, cmp_t, lg2, paths["laws"],
+                       dask_key_name="compare figure"),
     ]
     if workers > 1:
         preload()  # the forked workers start with matplotlib loaded
