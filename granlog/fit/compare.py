@@ -219,7 +219,8 @@ def _fit(y: xr.DataArray, name: str, *, dim: str, mask: xr.DataArray,
         out = part if out is None else xr.where(here, part, out)
     assert out is not None  # a DataArray gamma has at least one value
     for v in ("message", "report"):
-        out[v] = out[v].astype(object)
+        if out[v].dtype != object:  # (setting a variable realigns the whole dataset)
+            out[v] = out[v].astype(object)
     return out, _n_varying(model)
 
 
@@ -266,7 +267,8 @@ def _stack_laws(fits: Sequence[xr.Dataset], laws: Sequence[str],
     for f in fits:
         f = f.reindex(param=params, param2=params)
         for v in ("message", "report"):
-            f[v] = f[v].astype(object)
+            if f[v].dtype != object:
+                f[v] = f[v].astype(object)
         aligned.append(f)
     out = xr.concat(aligned, dim=xr.DataArray(list(laws), dims="law", name="law"),
                     coords="minimal", compat="override", join="outer")
@@ -648,7 +650,8 @@ def _relaxation_result(results: Sequence[tuple[xr.Dataset, int]], *, ds: xr.Data
     res = xr.concat(per_window, dim="window", coords="minimal", compat="override",
                     join="outer")
     for v in ("message", "report"):
-        res[v] = res[v].astype(object)
+        if res[v].dtype != object:
+            res[v] = res[v].astype(object)
     res["has_param"] = per_window[0]["has_param"]
     res["nparams"] = per_window[0]["nparams"]
     res = res.assign_coords(
