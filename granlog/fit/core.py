@@ -32,6 +32,7 @@ tens (see docs/fitting.md).
 from __future__ import annotations
 
 import copy
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -74,6 +75,9 @@ Scalar = Callable[[float], float]
 STATS = ("chisqr", "redchi", "aic", "bic", "ndata", "nfev", "x_first", "x_last", "success",
          "identified")
 _TEXTS = ("message", "report")
+
+#: Serialises the fit blocks of one process (see :func:`_fit_block`).
+_FIT_LOCK = threading.Lock()
 
 _META: dict[str, tuple[str, str | None]] = {
     "value": ("best-fit value", None),
@@ -585,8 +589,24 @@ def _fit_block(y: FloatArray, x: FloatArray, mask: npt.NDArray[np.bool_], *, mod
                min_points: int | None, bound_tol: float, fit_kws: Mapping[str, Any] | None,
                guess_kws: Mapping[str, Any] | None, refine: Refine | None = None
                ) -> tuple[FloatArray, ...]:
-    """Fit every 1-D slice (last axis) of a block; returns the seven stacked outputs."""
-    model = copy.deepcopy(model)  # one private Model per block (threads)
+    """Fit every 1-D slice (last axis) of a block; returns the seven stacked outputs.
+
+    Blocks of one process run one at a time (:data:`_FIT_LOCK`): fits of a dask-backed
+    run on the threaded scheduler gave other numbers than the same fits in sequence when
+    the machine was loaded (a race not yet located), and threads give lmfit's fits no
+    speed-up anyway (it holds the GIL); worker processes are not affected.
+    """
+    with _FIT_LOCK:
+        return _fit_block_locked(y, x, mask, model=model, min_points=min_points,
+                                 bound_tol=bound_tol, fit_kws=fit_kws, guess_kws=guess_kws,
+                                 refine=refine)
+
+
+def _fit_block_locked(y: FloatArray, x: FloatArray, mask: npt.NDArray[np.bool_], *,
+                      model: Any, min_points: int | None, bound_tol: float,
+                      fit_kws: Mapping[str, Any] | None, guess_kws: Mapping[str, Any] | None,
+                      refine: Refine | None) -> tuple[FloatArray, ...]:
+    model = copy.deepcopy(model)  # one private Model per block
     y, x, mask = np.broadcast_arrays(y, x, mask)
     lead = y.shape[:-1]
     npar = len(model.param_names)
