@@ -1,7 +1,7 @@
 # granlog: the two commands of the README, and a few more.
 #   make demo   creates .venv, installs granlog, runs the paper reproduction (granlog paper)
 #   make test   creates .venv, installs granlog with its test extras, runs the whole test suite
-#               and builds the documentation site (make docs)
+#               after ruff and the documentation site (make docs)
 #   make docs   builds the documentation site into site/ (strict: any warning fails), offline
 # Both are idempotent: a second call installs nothing.
 
@@ -35,6 +35,7 @@ demo: $(VENV)/.installed-demo
 
 # the docs build first, so that pytest's summary closes the output
 test: $(VENV)/.installed-test
+	$(BIN)/ruff check --quiet granlog validation benchmarks tests docs/_hooks
 	$(MAKE) --no-print-directory docs
 	$(BIN)/python -m pytest -n 2 -m "not slow"
 
