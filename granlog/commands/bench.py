@@ -48,13 +48,14 @@ def main(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 when the benchmarks ran, (missing benchmarks or matplotlib raise
-        :class:`~granlog.errors.MissingExtraError`: exit 2, one line).
+        0 when the benchmarks ran.
 
     Raises
     ------
     SceneError
         When ``--only`` names an unknown benchmark.
+    MissingExtraError
+        When the benchmarks or matplotlib cannot be imported (exit 2, one line).
     """
     try:  # optional: imported here, never by the parser
         from granlog_benchmarks import BENCHMARKS, run_benchmarks  # noqa: PLC0415

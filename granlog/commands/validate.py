@@ -55,8 +55,12 @@ def main(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 when every asserted agreement holds, 1 when one fails (a missing suite or
-        extra raises :class:`~granlog.errors.MissingExtraError`: exit 2, one line).
+        0 when every asserted agreement holds, 1 when one fails.
+
+    Raises
+    ------
+    MissingExtraError
+        When the suite, FiPy or matplotlib cannot be imported (exit 2, one line).
     """
     os.environ.setdefault("FIPY_SOLVERS", "scipy")
     try:  # the suite and its extras are optional: imported here, never by the parser
