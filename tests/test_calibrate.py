@@ -269,3 +269,19 @@ def test_a_failing_trial_is_rejected_not_fatal(monkeypatch):
     assert np.all(bad == 1e6) and curve.rejected == 1
     nan = curve.trial(density_scale=float("nan"))
     assert np.all(nan == 1e6) and curve.rejected == 2
+
+
+def test_the_message_says_when_the_scenes_solver_was_replaced():
+    """calibrate evaluates with the ode by default; a map scene's message says so, and an
+    explicit solver (the scene's own) says nothing."""
+    scene = granlog.Scene(L=16, gamma=1.0, D=1.0, seeds=1, t_max=2e4, solver="map")
+    data = _curve(scene, TIMES[::3], noise=0.0)
+    by_default = granlog.calibrate(data, scene, vary=("gamma",), progress=False)
+    assert by_default.attrs["solver"] == "ode"
+    assert "not the scene's map" in by_default["message"].item()
+    assert "solver='map'" in by_default["message"].item()
+    asked = granlog.calibrate(data, scene, vary=("gamma",), solver="map", progress=False)
+    assert "not the scene's" not in asked["message"].item()
+    same = granlog.calibrate(data, scene.replace(solver="ode"), vary=("gamma",),
+                             progress=False)
+    assert "not the scene's" not in same["message"].item()

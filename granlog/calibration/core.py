@@ -266,6 +266,14 @@ def calibrate(data: xr.DataArray | xr.Dataset, scene: Scene,
                 "above its stability bound)")
         out["message"] = out["message"].copy(
             data=np.array(str(out["message"].item()) + note, dtype=object))
+    template = getattr(scene, "solver", None)
+    if solver is None and template is not None and template != req.scene.solver:
+        note = (f"; evaluated with the {req.scene.solver} (calibrate's default), not the "
+                f"scene's {template}: the levels differ (with origin = 'gap' even in where "
+                f"the clock starts), so pass solver={template!r} (--solver {template}) for "
+                f"data made by the {template}")
+        out["message"] = out["message"].copy(
+            data=np.array(str(out["message"].item()) + note, dtype=object))
     out = out.assign_coords(time=("time", req.time))
     out["time"].attrs.update(long_name="observed time (from the scene's origin)", units="1")
     nan = np.full(req.time.shape, np.nan)

@@ -114,6 +114,8 @@ def main(args: argparse.Namespace) -> int:
           f"with solver {cal.attrs['solver']}, {cal.attrs['evaluations']} evaluations, "
           f"{cal.attrs['wall_seconds']:.1f} s: {'success' if ok else 'NOT a success'}")
     print(calibration_table(cal))
+    if ok:  # what lmfit said, and the notes on it (poor fit, rejected trials, solver)
+        print(f"message: {cal['message'].item()}")
     if args.report:
         write_text(args.report, calibration_report(cal), what="report")
         print(f"wrote {args.report}")
