@@ -17,7 +17,6 @@ The machine is shared: the load average is recorded at the start and the end.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -25,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from granlog.outputs import save_figure, write_text
+from granlog.outputs import save_figure
 
-from ._machine import load, record
+from ._report import load, record, write_results
 
 __all__ = ["main", "setting", "GOAL_SECONDS"]
 
@@ -145,9 +144,8 @@ def main(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
         "",
         "Command: `granlog bench --only calibration -o bench-out`",
     ]
-    write_text(out / "calibration.md", "\n".join(lines) + "\n")
-    write_text(out / "calibration.json", json.dumps(res, indent=2, default=str))
-    _plot(cal, out / "calibration.png")
+    write_results(out, "calibration", res, "\n".join(lines) + "\n",
+                  lambda png: _plot(cal, png), default=str)
     res["summary"] = (f"calibrate gamma, D ({n} points, L = {L}, ode): {wall:.1f} s (goal < "
                       f"{GOAL_SECONDS:g} s), {res['evaluations']} evaluations, "
                       f"{res['seconds_per_evaluation']:.3f} s each; load "

@@ -24,7 +24,6 @@ and ``fits.png`` into ``bench-out/fits``.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import tempfile
@@ -35,9 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-from granlog.outputs import save_figure, write_text
+from granlog.outputs import save_figure
 
-from ._machine import describe, load, record
+from ._report import describe, load, record, write_results
 
 __all__ = ["main", "synthetic_archive"]
 
@@ -337,9 +336,7 @@ def main(out_dir, quick=False):
         procs = _processes(quick, tmp)
     res = {"machine": record(load_start),
            "costs": costs, "processes": procs, "quick": quick}
-    write_text(out / "fits.md", _markdown(res))
-    write_text(out / "fits.json", json.dumps(res, indent=2, default=float))
-    _plot(res, out / "fits.png")
+    write_results(out, "fits", res, _markdown(res), lambda png: _plot(res, png))
     res["summary"] = (f"compare_laws {costs['compare_ms_per_fit']:.1f} ms per fit = "
                       f"{costs['ratio_compare_to_knight']:.2f} x fit_knight per seed "
                       f"(goal <= 6; projection=False: {costs['compare_plain_ms_per_fit']:.0f} ms); "

@@ -23,7 +23,6 @@ The machine is shared: the load average is recorded at the start and the end.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -31,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from granlog.outputs import save_figure, write_text
+from granlog.outputs import save_figure
 
-from ._machine import describe, load, record
+from ._report import describe, load, record, write_results
 
 __all__ = ["main", "SIZES"]
 
@@ -263,9 +262,7 @@ def main(out_dir, quick=False):
             f"{best[0]['speedup']:.0f}x)" if best else "NOT met")
     res = {"machine": record(load_start),
            "levels": levels, "hybrid": hybrid, "quick": quick, "goal": goal}
-    write_text(out / "levels.md", _markdown(res))
-    write_text(out / "levels.json", json.dumps(res, indent=2, default=float))
-    _plot(res, out / "levels.png")
+    write_results(out, "levels", res, _markdown(res), lambda png: _plot(res, png))
     res["summary"] = (f"hybrid to t = {hybrid['t_max']:g}: goal (<= 1e-6 at the end, >= 10x "
                       f"faster than the map) {goal}; load {load_start[0]:.1f} -> "
                       f"{res['machine']['load_end'][0]:.1f}")

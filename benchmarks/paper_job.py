@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
 import re
 import sys
 import tempfile
@@ -31,9 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from granlog.outputs import save_figure, write_text
-
-from ._machine import describe, load, record
+from ._report import describe, load, ratio_bars, record, write_results
 
 __all__ = ["main", "GOAL"]
 
@@ -91,19 +88,9 @@ def _job(quick, out):
 
 
 def _plot(res, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5, 3.4))
-    ax.bar(["simulations alone\n(granlog run x 2)", "granlog paper"],
-           [res["simulations_s"], res["job_s"]], color=["tab:blue", "tab:orange"])
-    ax.set_ylabel("wall time (s)")
-    ax.set_title(f"job / simulations = {res['ratio']:.2f} (goal <= {GOAL:g})")
-    fig.tight_layout()
-    save_figure(fig, path, dpi=120)
-    plt.close(fig)
+    ratio_bars(path, ["simulations alone\n(granlog run x 2)", "granlog paper"],
+               [res["simulations_s"], res["job_s"]],
+               f"job / simulations = {res['ratio']:.2f} (goal <= {GOAL:g})")
 
 
 def _markdown(res):
@@ -168,9 +155,7 @@ def main(out_dir, quick=False):
            "simulations_all_s": sims, "job_all_s": jobs,
            "simulations_s": min(sims), "job_s": min(jobs), "ratio": min(jobs) / min(sims),
            "stages": stages[int(np.argmin(jobs))], "tasks": tasks[int(np.argmin(jobs))]}
-    write_text(out / "paper_job.md", _markdown(res))
-    write_text(out / "paper_job.json", json.dumps(res, indent=2, default=float))
-    _plot(res, out / "paper_job.png")
+    write_results(out, "paper_job", res, _markdown(res), lambda png: _plot(res, png))
     res["summary"] = (f"granlog paper {res['job_s']:.1f} s = {res['ratio']:.2f} x its "
                       f"simulations alone ({res['simulations_s']:.1f} s; goal <= {GOAL:g}); "
                       f"load {load_start[0]:.1f} -> {res['machine']['load_end'][0]:.1f}")

@@ -16,16 +16,13 @@ The machine is shared: the load average is recorded at the start and the end.
 from __future__ import annotations
 
 import importlib.util
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from granlog.outputs import save_figure, write_text
-
-from ._machine import describe, load, record
+from ._report import describe, load, ratio_bars, record, write_results
 
 __all__ = ["main", "GOAL"]
 
@@ -68,23 +65,13 @@ def _same(ds, plain):
 
 
 def _plot(res, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     labels = ["3 plain runs", "sweep, in-process"]
     vals = [res["plain_s"], res["sweep_s"]]
     if res.get("cluster_s") is not None:
         labels.append("sweep, workers=2\n(cluster start-up incl.)")
         vals.append(res["cluster_s"])
-    fig, ax = plt.subplots(figsize=(6, 3.4))
-    ax.bar(labels, vals, color=["tab:blue", "tab:orange", "tab:gray"][:len(vals)])
-    ax.set_ylabel("wall time (s)")
-    ax.set_title(f"sweep / plain runs = {res['ratio']:.2f} (goal <= {GOAL:g})")
-    fig.tight_layout()
-    save_figure(fig, path, dpi=120)
-    plt.close(fig)
+    ratio_bars(path, labels, vals,
+               f"sweep / plain runs = {res['ratio']:.2f} (goal <= {GOAL:g})", width=6.0)
 
 
 def _markdown(res):
@@ -151,9 +138,7 @@ def main(out_dir, quick=False):
            "plain_cpu_all_s": plain_c, "sweep_cpu_all_s": sweep_c,
            "plain_cpu_s": min(plain_c), "sweep_cpu_s": min(sweep_c),
            "ratio_cpu": min(sweep_c) / min(plain_c)}
-    write_text(out / "small_sweep.md", _markdown(res))
-    write_text(out / "small_sweep.json", json.dumps(res, indent=2, default=float))
-    _plot(res, out / "small_sweep.png")
+    write_results(out, "small_sweep", res, _markdown(res), lambda png: _plot(res, png))
     res["summary"] = (f"3-member sweep in-process {res['sweep_s']:.2f} s = {res['ratio']:.2f} "
                       f"x its plain runs (goal <= {GOAL:g}; CPU {res['ratio_cpu']:.2f} x); "
                       f"bitwise {same}; load "
