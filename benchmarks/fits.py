@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from granlog.cf import global_attrs
 from granlog.outputs import save_figure
 
 from ._report import describe, load, record, write_results
@@ -83,8 +84,8 @@ def synthetic_archive(path, n_seeds, *, n_times=100, noise=1e-4, seed=0):
          "gap": (("seed", "time"), np.full(dens.shape, 0.5)),
          "mass": (("seed",), np.full(n_seeds, 240.0))},
         coords={"seed": np.arange(n_seeds), "time": t},
-        attrs={"granlog_version": granlog.__version__, "granlog_kind": "run", "L": 256,
-               "gamma": 1.0, "D": 1.0, "origin": "gap",
+        attrs={**global_attrs("run", "synthetic Eq. (1) curves (benchmarks/fits.py)"),
+               "L": 256, "gamma": 1.0, "D": 1.0, "origin": "gap",
                "history": "synthetic: Eq. (1) plus Gaussian noise (benchmarks/fits.py)"})
     granlog.to_netcdf(ds, path)
     return path
