@@ -23,6 +23,7 @@ The stress suite draws its figures with :func:`figure` and :func:`save` too
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Hashable, Mapping, Sequence
 from pathlib import Path
@@ -112,8 +113,15 @@ def figure(*, figsize: tuple[float, float],
     return Figure(figsize=figsize, layout=layout)
 
 
+#: zlib level of the PNG files written by :func:`save` (see there).
+_PNG_COMPRESS_LEVEL = 3
+
+
 def save(fig: Figure, path: PathLike | None, *, dpi: int = 120) -> Figure:
     """Write ``fig`` to ``path`` (PNG by the suffix) unless ``path`` is None.
+
+    PNG files are written at zlib level 3 (Pillow's default is 6): the same pixels,
+    about 30 % less time to encode, files 5-20 % larger.
 
     Parameters
     ----------
@@ -129,7 +137,10 @@ def save(fig: Figure, path: PathLike | None, *, dpi: int = 120) -> Figure:
         ``fig``, for chaining.
     """
     if path is not None:
-        save_figure(fig, path, dpi=dpi)  # atomically, by the output policy
+        kw: dict[str, Any] = {}
+        if Path(os.fspath(path)).suffix.lower() in ("", ".png"):  # PNG (save_figure's default)
+            kw["pil_kwargs"] = {"compress_level": _PNG_COMPRESS_LEVEL}
+        save_figure(fig, path, dpi=dpi, **kw)  # atomically, by the output policy
     return fig
 
 
@@ -210,22 +221,85 @@ def _power_label(v: float, pos: int | None = None) -> str:
     return f"{sign}{mant}10{str(k).translate(_SUPERSCRIPT)}"
 
 
+@functools.cache
+def _in_view_class() -> type[Any]:
+    """The :class:`matplotlib.ticker.Locator` of :func:`_in_view` (made once, on first use:
+    matplotlib is not imported with granlog)."""
+    from matplotlib.ticker import Locator
+
+    class InView(Locator):
+        """The ticks of ``base`` inside the view interval (end points included).
+
+        matplotlib makes a tick (two lines, a grid line, two labels: the larger part of
+        a figure's cost) for every location its locator returns, then draws those in
+        view; the default locators return one or more beyond each end.
+        """
+
+        def __init__(self, base: Any) -> None:
+            self.base = base
+
+        def set_axis(self, axis: Any) -> None:
+            super().set_axis(axis)
+            self.base.set_axis(axis)
+
+        def __call__(self) -> Any:
+            locs = np.asarray(self.base(), dtype=float)
+            axis: Any = self.axis
+            if axis is None or locs.size == 0:
+                return locs
+            tr = axis.get_transform()
+            lo, hi = sorted(tr.transform(np.asarray(axis.get_view_interval(), float)))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                at = tr.transform(locs)
+            tol = 1e-10 * (hi - lo)  # matplotlib's own test of a tick in view
+            return locs[(at >= lo - tol) & (at <= hi + tol)]
+
+        def tick_values(self, vmin: float, vmax: float) -> Any:
+            return self.base.tick_values(vmin, vmax)
+
+        def nonsingular(self, v0: float, v1: float) -> tuple[float, float]:
+            return self.base.nonsingular(v0, v1)
+
+        def view_limits(self, vmin: float, vmax: float) -> tuple[float, float]:
+            return self.base.view_limits(vmin, vmax)
+
+    return InView
+
+
+def _in_view(*axes: Any) -> None:
+    """Restrict the major locator of each axis (``ax.xaxis``, ``ax.yaxis``) to its view.
+
+    The drawn ticks are the same; the ticks beyond the ends are no longer made. The
+    axis keeps treating the locator as its default one, so that a later change of
+    scale replaces it as before.
+    """
+    cls = _in_view_class()
+    for axis in axes:
+        loc = axis.get_major_locator()
+        if not isinstance(loc, cls):
+            default = axis.isDefault_majloc
+            axis.set_major_locator(cls(loc))
+            axis.isDefault_majloc = default
+
+
 def _log_x(ax: Any, lo: float, hi: float) -> None:
     """A log x axis with explicit ticks: decades (every second or third one over many
     decades), with 2 and 5 between as labelled ticks under 1.5 decades and as minor
-    ticks under 4."""
+    ticks under 4. Only the ticks in view are made (the x axes sharing this one get
+    the same locators and scale)."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter, NullLocator
 
+    in_view = _in_view_class()
     ax.set_xscale("log")
     span = np.log10(hi / lo) if lo > 0 and hi > lo else np.inf
     if span < 1.5:
-        ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_locator(in_view(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0))))
         ax.xaxis.set_minor_locator(NullLocator())
     else:
         step = max(1, int(np.ceil(span / 7)))
-        ax.xaxis.set_major_locator(LogLocator(base=10.0 ** step, subs=(1.0,)))
-        ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)) if span < 4
-                                   else NullLocator())
+        ax.xaxis.set_major_locator(in_view(LogLocator(base=10.0 ** step, subs=(1.0,))))
+        ax.xaxis.set_minor_locator(in_view(LogLocator(base=10.0, subs=(2.0, 5.0)))
+                                   if span < 4 else NullLocator())
     ax.xaxis.set_major_formatter(FuncFormatter(_power_label))
     ax.xaxis.set_minor_formatter(NullFormatter())
 
@@ -343,6 +417,8 @@ def plot_profiles(ds: xr.Dataset, *, seed: int | None = None,
         ax.set_xlabel("z")
         ax.set_xlim(0, z[-1] + 1)
         ax.set_ylim(-0.02, 1.05)
+        _in_view(ax.xaxis)
+    _in_view(axes[0].yaxis)  # shared by the three panels
     axes[0].set_ylabel(r"$\rho(z, t)$")
     fig.suptitle(f"density profiles, L = {ds.sizes['z']}, gamma = {ds.attrs.get('gamma')}, "
                  f"D = {ds.attrs.get('D')}, {_seed_label(ds, seed)}", fontsize=10)
@@ -414,7 +490,8 @@ def plot_density(ds: xr.Dataset, fits: xr.Dataset | None = None, *, seed: int | 
         label = ref.pop("label", "reference")
         ax.plot(tt, knight(tt, **ref), "--", color="C0", lw=1.0, label=label)
     rax.axhline(0.0, color="0.5", lw=0.5)
-    _log_x(ax, float(tt.min()), float(tt.max()))
+    _log_x(ax, float(tt.min()), float(tt.max()))  # and rax's: shared
+    _in_view(ax.yaxis, rax.yaxis)
     ax.set_ylabel(r"$\rho(t)$")
     ax.legend(fontsize=6.5, loc="upper left")
     rax.set_xlabel("t since the origin" if "t_origin" in ds else "t")
@@ -470,10 +547,12 @@ def plot_profile_fits(ds: xr.Dataset, fits: xr.Dataset | None = None, *,
     margins(fig, left=0.8, right=0.15, bottom=0.5, top=0.35)
     t0 = float(ds["t_origin"].isel(sel)) if "t_origin" in ds else 0.0
     span = []
+    one = ds[["rho", "interface"]].isel(sel)
+    fits_one = fits.isel(sel) if "seed" in fits.dims else fits
     for k, t in enumerate(times):
-        prof = ds["rho"].isel(sel).sel(time=t).values
-        b = int(ds["interface"].isel(sel).sel(time=t))
-        f = fits.isel(sel).sel(time=t) if "seed" in fits.dims else fits.sel(time=t)
+        prof = one["rho"].sel(time=t).values
+        b = int(one["interface"].sel(time=t))
+        f = fits_one.sel(time=t)
         z = np.arange(1, b + 1)
         lo, hi = f["z_first"].item(), f["z_last"].item()
         fitted = (z >= lo) & (z <= hi) if np.isfinite(lo) else np.zeros(b, bool)
@@ -499,6 +578,7 @@ def plot_profile_fits(ds: xr.Dataset, fits: xr.Dataset | None = None, *,
         lo, hi = min(span), max(span)
         pad = 0.15 * (hi - lo) + 1e-4
         ax.set_ylim(lo - pad, hi + pad)
+    _in_view(ax.xaxis, ax.yaxis)
     ax.set_xlabel("z (open: sites left out of the fit)")
     ax.set_ylabel(r"$\rho_p(z, t)$")
     ax.legend(fontsize=7, loc="upper right")
@@ -561,6 +641,16 @@ def _setting(res: xr.Dataset) -> str:
                      if f"source_{k}" in res.attrs)
 
 
+def _best_rms(rms: npt.ArrayLike) -> float:
+    """The least over laws (first axis) of each law's median RMS over the rest (NaN
+    skipped, as xarray's median and min do; NaN when no law has one)."""
+    a = np.asarray(rms, dtype=float)
+    a = a.reshape(a.shape[0], -1) if a.ndim else a.reshape(1, 1)
+    ok = ~np.isnan(a)
+    med = [float(np.median(row[k])) for row, k in zip(a, ok, strict=True) if k.any()]
+    return min(med) if med else float("nan")
+
+
 def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, *,
                  seed: int = 0, variable: str = "density") -> Figure:
     """Data with every fitted law, and the residuals on a log time axis.
@@ -587,6 +677,8 @@ def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, 
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.collections import LineCollection
+
     from .fit.registry import get_law
 
     nw = res.sizes.get("window", 1)
@@ -597,58 +689,80 @@ def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, 
     t = ds["time"].values.astype(float)
     seeds = range(res.sizes["seed"]) if "seed" in res.dims else [None]
     extra: dict[Hashable, int] = {d: 0 for d in y.dims if d not in ("time", "seed")}
-    # every law's end points and flags once, as numpy (window, seed, param)
+    # the data once, as numpy: (seed, time), or (1, time) without seeds
+    y = y.isel(extra)
+    ys_all = (y.transpose("seed", "time").values if "seed" in y.dims
+              else y.values[np.newaxis, :]).astype(float)
+    seed_label = f" (seed {int(ds['seed'][seed])})" if "seed" in y.dims else ""
+    y_drawn = ys_all[seed if "seed" in y.dims else 0]
+    # every law's end points, flags and RMS once, as numpy: (law, window[, seed], ...)
     var = "endpoint" if "endpoint" in res else "value"
     pick = {d: i for d, i in _extra_index(res, 0).items() if d != "seed"}
-    order = ["window", "seed"] if "seed" in res["success"].dims else ["window"]
+    r = res[[var, "success"]].isel(pick)
+    if "window" not in r.dims:
+        r = r.expand_dims("window")
+    order = ["window", "seed"] if "seed" in r["success"].dims else ["window"]
     laws = [str(n) for n in res["law"].values]
-    funcs, ends, oks = {}, {}, {}
-    for law in laws:
-        names = [p for p, u in zip(res["param"].values, res["has_param"].sel(law=law).values,
-                                   strict=True) if u]
-        r = res[[var, "success"]].sel(law=law).isel(pick)
-        if "window" not in r.dims:
-            r = r.expand_dims("window")
-        ends[law] = (names, r[var].sel(param=names).transpose(*order, "param").values)
-        oks[law] = r["success"].transpose(*order).values
-        funcs[law] = get_law(law).model().func
+    params = [str(p) for p in res["param"].values]
+    has = res["has_param"].transpose("law", "param").values.astype(bool)
+    ends = r[var].transpose("law", *order, "param").values
+    oks = r["success"].transpose("law", *order).values.astype(bool)
+    funcs = [get_law(law).model().func for law in laws]
+    rms = res["rms"]
+    rms_w = (rms.transpose("window", "law", ...).values if "window" in rms.dims
+             else np.broadcast_to(rms.transpose("law", ...).values, (nw, *rms.shape)))
+    t_min, t_max = res["window_t_min"].values, res["window_t_max"].values
+    titles = res["window_label"].values if "window_label" in res.coords else None
     for w in range(nw):
         top, bot = axes[0, w], axes[1, w]
-        keep = (t >= res["window_t_min"].values[w]) & (t <= res["window_t_max"].values[w])
-        keep &= t > 0
+        keep = (t >= t_min[w]) & (t <= t_max[w]) & (t > 0)
         tw = t[keep]
-        y0 = y.isel({**extra, **({"seed": seed} if "seed" in y.dims else {})}).values[keep]
-        top.plot(tw, y0, "k.", ms=3, label="data" + (f" (seed {int(ds['seed'][seed])})"
-                                                    if "seed" in y.dims else ""))
+        top.plot(tw, y_drawn[keep], "k.", ms=3, label="data" + seed_label)
         resid: list[FloatArray] = []
+        # the residuals of one (law, window): one artist per line style (solid: the fit
+        # is not flagged), added once the window's curves are in (see below)
+        groups: list[tuple[str, str, bool, list[FloatArray]]] = []
         for j, law in enumerate(laws):
             color, label = LAW_STYLE.get(law, (f"C{j}", law))
-            names, vals = ends[law]
+            names = [p for p, u in zip(params, has[j], strict=True) if u]
+            vals = ends[j][..., has[j]]
+            lines: dict[bool, list[FloatArray]] = {True: [], False: []}
             for s in seeds:
                 at = (w,) if s is None else (w, s)
-                ok = bool(oks[law][at])
-                curve = funcs[law](tw, **{p: float(v) for p, v in zip(names, vals[at],
-                                                                      strict=True)})
+                ok = bool(oks[j][at])
+                curve = funcs[j](tw, **{p: float(v) for p, v in zip(names, vals[at],
+                                                                    strict=True)})
                 if not np.all(np.isfinite(curve)):
                     continue
-                ys = y.isel({**extra, **({"seed": s} if s is not None else {})}).values[keep]
-                resid.append(ys - curve)
-                bot.plot(tw, resid[-1], color=color, lw=0.8, ls="-" if ok else "--",
-                         label=label if s in (0, None) else None)
+                resid.append(ys_all[0 if s is None else s, keep] - curve)
+                lines[ok].append(np.column_stack((tw, resid[-1])))
                 if s in (seed, None):
                     top.plot(tw, curve, color=color, lw=1.2, ls="-" if ok else "--",
                              label=label + ("" if ok else " (flagged)"))
+            groups += [(color, label, ok, segs) for ok, segs in lines.items() if segs]
         if tw.size:
-            _log_x(top, float(tw.min()), float(tw.max()))
-            _log_x(bot, float(tw.min()), float(tw.max()))
-        rw = res["rms"].isel(window=w) if "window" in res["rms"].dims else res["rms"]
-        best = rw.median([d for d in rw.dims if d != "law"]).min() if rw.ndim > 1 else rw.min()
-        lin = float(best) if np.isfinite(best) else 1e-6
+            _log_x(bot, float(tw.min()), float(tw.max()))  # the top axes share x
+        # collections drawn as Line2D's are (projecting caps when solid, butt when
+        # dashed); they take no part in autoscaling: x is the top's (same times), y is
+        # set below
+        for color, label, ok, segs in groups:
+            bot.add_collection(LineCollection(
+                segs, colors=color, linewidths=0.8, linestyles="-" if ok else "--",
+                capstyle="projecting" if ok else "butt", joinstyle="round",
+                label=label if ok else f"{label} (flagged)"), autolim=False)
+        best = _best_rms(rms_w[w])
+        lin = best if np.isfinite(best) else 1e-6
         linthresh = max(2.0 * lin, 1e-9)
-        _symlog_y(bot, linthresh, np.concatenate(resid) if resid else [])
+        allres = np.concatenate(resid) if resid else np.zeros(0)
+        _symlog_y(bot, linthresh, allres)
         bot.axhline(0.0, color="0.5", lw=0.5)
-        top.set_title(str(res["window_label"].values[w]) if "window_label" in res.coords
-                      else "", fontsize=10, y=1.0)  # fixed: no search for overlapping ticks
+        if allres.size:  # the residuals' range and 5 % of it each side (linear margins)
+            lo, hi = float(allres.min()), float(allres.max())
+            pad = 0.05 * (hi - lo) if hi > lo else max(abs(hi), linthresh)
+            bot.set_ylim(lo - pad, hi + pad)
+        _in_view(top.yaxis)
+        top.set_title(str(titles[w]) if titles is not None else "", fontsize=10,
+                      y=1.0)  # fixed: no search for overlapping ticks
         bot.set_title("", y=1.0)
         bot.set_xlabel("t (since the origin)")
         if w == 0:
