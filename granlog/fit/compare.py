@@ -37,7 +37,8 @@ from __future__ import annotations
 import math
 import multiprocessing
 import sys
-from collections.abc import Callable, Mapping, Sequence
+import warnings
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Any, TypeAlias, cast
@@ -62,6 +63,7 @@ from .laws import (
     asymptotic_implicit,
 )
 from .models import KnightModel
+from .ranking import Table, computed, criteria, endpoints, stack_laws, stack_windows, verdict
 from .registry import get_law
 
 __all__ = [
@@ -224,19 +226,10 @@ def _fit(y: xr.DataArray, name: str, *, dim: str, mask: xr.DataArray,
     return out, _n_varying(model)
 
 
-def _union(lists: Sequence[Sequence[str]]) -> list[str]:
-    seen: list[str] = []
-    for names in lists:
-        for n in names:
-            if n not in seen:
-                seen.append(n)
-    return seen
-
-
 #: One group of fits: ``call() -> (fits, number of varying parameters)``.
 Call: TypeAlias = "Callable[[], tuple[xr.Dataset, int]]"
 #: Stacks the results of the calls: ``inner(results) -> (dataset, window attributes)``.
-Inner: TypeAlias = "Callable[[Sequence[tuple[xr.Dataset, int]]], tuple[xr.Dataset, dict[str, str]]]"
+Inner: TypeAlias = "Callable[[Sequence[tuple[xr.Dataset, int]]], tuple[Table, dict[str, str]]]"
 
 
 def _fit_all(calls: Sequence[Call], workers: int) -> list[tuple[xr.Dataset, int]]:
@@ -259,92 +252,14 @@ def _fit_all(calls: Sequence[Call], workers: int) -> list[tuple[xr.Dataset, int]
     return list(out)
 
 
-def _stack_laws(fits: Sequence[xr.Dataset], laws: Sequence[str],
-                nvary: Mapping[str, int]) -> xr.Dataset:
-    """Stack per-law fits (different params) along ``law`` on the union of params."""
-    params = _union([list(f["param"].values) for f in fits])
-    aligned = []
-    for f in fits:
-        f = f.reindex(param=params, param2=params)
-        for v in ("message", "report"):
-            if f[v].dtype != object:
-                f[v] = f[v].astype(object)
-        aligned.append(f)
-    out = xr.concat(aligned, dim=xr.DataArray(list(laws), dims="law", name="law"),
-                    coords="minimal", compat="override", join="outer")
-    uses = np.array([[p in list(f["param"].values) for p in params] for f in fits])
-    out["has_param"] = (("law", "param"), uses)
-    out["has_param"].attrs["long_name"] = "the parameter belongs to the law"
-    k = np.array([nvary[n] + EXTRA_PARAMETERS.get(n, 0) for n in laws], dtype=np.int64)
-    out["nparams"] = ("law", k)
-    out["nparams"].attrs.update(long_name="estimated parameters k in AIC/BIC", units="1")
-    return out
+def _nparams(laws: Sequence[str], nvary: Mapping[str, int]) -> npt.NDArray[np.int64]:
+    """k of every law: its varying parameters plus those read from the data."""
+    return np.array([nvary[n] + EXTRA_PARAMETERS.get(n, 0) for n in laws], dtype=np.int64)
 
 
-def _criteria(out: xr.Dataset) -> xr.Dataset:
-    """AIC, BIC and residual RMS from chi-square, n and k (see the module docstring)."""
-    n = out["ndata"].astype(float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ll = n * np.log(out["chisqr"] / n)
-    ok = cast(xr.DataArray, np.isfinite(ll) & (n > 0))
-    out["aic"] = (ll + 2 * out["nparams"]).where(ok)
-    out["bic"] = (ll + np.log(n) * out["nparams"]).where(ok)
-    out["rms"] = cast(xr.DataArray, np.sqrt(out["chisqr"] / n)).where(ok)
-    out["aic"].attrs.update(long_name="Akaike information criterion n ln(RSS/n) + 2k",
-                            units="1")
-    out["bic"].attrs.update(long_name="Bayesian information criterion n ln(RSS/n) + k ln n",
-                            units="1")
-    out["rms"].attrs.update(long_name="residual root mean square sqrt(RSS/n)", units="1")
-    out["ranked"] = ok
-    out["ranked"].attrs["long_name"] = "finite chi-square: the fit takes part in the ranking"
-    return out
-
-
-def _verdict(out: xr.Dataset, ens_dim: str) -> xr.Dataset:
-    """Per-fit ranking and the ensemble verdict over ``ens_dim`` (usually ``seed``)."""
-    laws = list(out["law"].values)
-    for crit in ("aic", "bic"):
-        c = out[crit]
-        best = c.min("law", skipna=True)
-        delta = c - best
-        out[f"delta_{crit}"] = delta
-        out[f"delta_{crit}"].attrs.update(
-            long_name=f"{crit.upper()} minus the smallest {crit.upper()} of the laws",
-            units="1")
-        filled = c.fillna(np.inf)
-        idx = filled.argmin("law")
-        anyfinite = cast(xr.DataArray, np.isfinite(c)).any("law")
-        lawnames = np.array([str(n) for n in laws] + ["none"], dtype=object)
-        pick = np.where(anyfinite.values, idx.values, len(laws))
-        out[f"best_{crit}"] = (idx.dims, lawnames[pick])
-        out[f"best_{crit}"].attrs["long_name"] = f"law of smallest {crit.upper()}"
-        second = delta.where(delta > 0).min("law", skipna=True)
-        out[f"margin_{crit}"] = second
-        out[f"margin_{crit}"].attrs.update(
-            long_name=f"{crit.upper()} of the runner-up minus that of the winner", units="1")
-        win = xr.concat([(out[f"best_{crit}"] == n) for n in laws], dim="law")
-        win = win.assign_coords(law=out["law"])
-        if ens_dim in win.dims:
-            out[f"wins_{crit}"] = win.sum(ens_dim).astype(np.int64)
-            out[f"delta_{crit}_median"] = delta.median(ens_dim, skipna=True)
-            out[f"delta_{crit}_min"] = delta.min(ens_dim, skipna=True)
-            out[f"delta_{crit}_max"] = delta.max(ens_dim, skipna=True)
-            for s in ("median", "min", "max"):
-                out[f"delta_{crit}_{s}"].attrs.update(
-                    long_name=f"{s} over {ens_dim} of delta_{crit}", units="1")
-        else:
-            out[f"wins_{crit}"] = win.astype(np.int64)
-        out[f"wins_{crit}"].attrs.update(long_name=f"fits won by the law ({crit.upper()})",
-                                         units="1")
-    if ens_dim in out["success"].dims:
-        out["n_flagged"] = (~out["success"]).sum(ens_dim).astype(np.int64)
-        out["n_fits"] = xr.ones_like(out["success"], dtype=np.int64).sum(ens_dim)
-    else:
-        out["n_flagged"] = (~out["success"]).astype(np.int64)
-        out["n_fits"] = xr.ones_like(out["success"], dtype=np.int64)
-    out["n_flagged"].attrs.update(long_name="fits flagged success = False", units="1")
-    out["n_fits"].attrs.update(long_name="fits per law", units="1")
-    return out
+def _pick(v: xr.Variable, sel: Mapping[Hashable, int]) -> npt.NDArray[Any]:
+    """``v.isel(sel)`` as an array (on the remaining dims, in ``v``'s order)."""
+    return np.asarray(v.data)[tuple(sel.get(d, slice(None)) for d in v.dims)]
 
 
 def verdict_text(out: xr.Dataset, crit: str = "aic") -> str:
@@ -353,37 +268,46 @@ def verdict_text(out: xr.Dataset, crit: str = "aic") -> str:
     Example: ``last 2 decades: knight wins 4/4 seeds; runner-up power by median dAIC
     = 312 (RMS x 12.1)``.
     """
+    v = out.variables
     lines = []
-    wins = out[f"wins_{crit}"]
+    wins = v[f"wins_{crit}"]
+    laws = v["law"].values
     group_dims = [d for d in wins.dims if d != "law"]
+    labels = {d: v["window_label"].values if d == "window" else
+              v[d].values if d in v else np.arange(out.sizes[d]) for d in group_dims}
+    med = v.get(f"delta_{crit}_median")
+    rms = v["rms"]
+    lax = [d for d in rms.dims if d not in group_dims].index("law")
     for idx in np.ndindex(*[wins.sizes[d] for d in group_dims]):
         sel = dict(zip(group_dims, idx, strict=True))
-        w = wins.isel(sel)
-        n = int(out["n_fits"].isel(sel).max())
-        order = np.argsort(-w.values, kind="stable")
-        top = str(out["law"].values[order[0]])
-        head = ", ".join(f"{k}={out[k].values[v]}" if k != "window" else
-                         str(out["window_label"].values[v]) for k, v in sel.items())
-        med = out.get(f"delta_{crit}_median")
-        if int(w.values[order[0]]) == 0:
+        w = _pick(wins, sel)
+        n = int(_pick(v["n_fits"], sel).max())
+        order = np.argsort(-w, kind="stable")
+        top = str(laws[order[0]])
+        head = ", ".join(f"{k}={labels[k][i]}" if k != "window" else str(labels[k][i])
+                         for k, i in sel.items())
+        if int(w[order[0]]) == 0:
             lines.append(f"{head}: no law ranked (no fit with a finite chi-square; see "
                          "message)")
             continue
-        text = f"{head}: {top} wins {int(w.values[order[0]])}/{n}"
+        text = f"{head}: {top} wins {int(w[order[0]])}/{n}"
         if med is not None:
-            m = med.isel(sel)
-            rest = m.where(m["law"] != top).dropna("law")
-            if rest.size:
-                j = int(np.argmin(rest.values))
-                ru = str(rest["law"].values[j])
-                dv = float(rest.values[j])
-                rms = out["rms"].isel(sel)
-                ratio = (rms.sel(law=ru) / rms.sel(law=top)).median()
+            m = _pick(med, sel)
+            rest = [i for i in range(len(laws)) if laws[i] != top and not np.isnan(m[i])]
+            if rest:
+                j = rest[int(np.argmin(m[rest]))]
+                ru = str(laws[j])
+                dv = float(m[j])
+                r = _pick(rms, sel)
+                with np.errstate(divide="ignore", invalid="ignore"), \
+                        warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    ratio = np.nanmedian(np.take(r, j, axis=lax)
+                                         / np.take(r, int(order[0]), axis=lax))
                 text += (f"; runner-up {ru}, median d{crit.upper()} = {dv:.3g} "
                          f"(median RMS ratio {float(ratio):.3g})")
-        flagged = out["n_flagged"].isel(sel)
-        fl = [f"{law}:{int(v)}" for law, v in zip(out["law"].values, flagged.values,
-                                                   strict=True) if v]
+        flagged = _pick(v["n_flagged"], sel)
+        fl = [f"{law}:{int(k)}" for law, k in zip(laws, flagged, strict=True) if k]
         if fl:
             text += f"; flagged fits {', '.join(fl)}"
         lines.append(text)
@@ -565,11 +489,16 @@ def _compare_result(results: Sequence[tuple[xr.Dataset, int]], *,
                     ds: xr.Dataset, kind: str, variable: str, laws: Sequence[str],
                     projection: bool, ensemble_dim: str) -> xr.Dataset:
     """The comparison from the fits of every group (see :class:`CompareTasks`)."""
-    res, wattrs = inner(results)
-    res = res.compute()  # one Dask graph: every law, window and chunk in parallel
-    res = _criteria(res)
-    res = _verdict(res, ensemble_dim)
-    res = _endpoints(res)
+    table, wattrs = inner(results)
+    criteria(table)
+    verdict(table, ensemble_dim)
+    endpoints(table)
+    for name, (long_name, units) in COORD_META.items():
+        if name in table.coords:
+            table.variables[name].attrs.setdefault("long_name", long_name)
+            if units:
+                table.variables[name].attrs.setdefault("units", units)
+    res = table.dataset()
     attrs = {
         "compare_kind": kind,
         "variable": variable,
@@ -591,11 +520,6 @@ def _compare_result(results: Sequence[tuple[xr.Dataset, int]], *,
         if key in ds.attrs:
             attrs[f"source_{key}"] = ds.attrs[key]
     res.attrs = attrs
-    for name, (long_name, units) in COORD_META.items():
-        if name in res.coords:
-            res[name].attrs.setdefault("long_name", long_name)
-            if units:
-                res[name].attrs.setdefault("units", units)
     res.attrs["verdict_aic"] = verdict_text(res, "aic")
     res.attrs["verdict_bic"] = verdict_text(res, "bic")
     return res
@@ -634,59 +558,58 @@ def _compare_relaxation(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
 def _relaxation_result(results: Sequence[tuple[xr.Dataset, int]], *, ds: xr.Dataset,
                        y: xr.DataArray, laws: Sequence[str], wins: list[dict[str, Any]],
                        needs: bool, gamma: float | xr.DataArray | None, free: bool,
-                       asymptotic_gamma: str | float) -> tuple[xr.Dataset, dict[str, str]]:
+                       asymptotic_gamma: str | float) -> tuple[Table, dict[str, str]]:
     """Stack the relaxation fits (in the order of the calls) per window, add the theory."""
-    done = iter(results)
-    per_window = []
-    for _ in wins:
-        fits, nvary = [], {}
-        for name in laws:
-            f, nv = next(done)
-            fits.append(f)
-            nvary[name] = nv
-        st = _stack_laws(fits, laws, nvary)
-        st = st.rename({"x_first": "t_first", "x_last": "t_last"})
-        per_window.append(st)
-    res = xr.concat(per_window, dim="window", coords="minimal", compat="override",
-                    join="outer")
-    for v in ("message", "report"):
-        if res[v].dtype != object:
-            res[v] = res[v].astype(object)
-    res["has_param"] = per_window[0]["has_param"]
-    res["nparams"] = per_window[0]["nparams"]
-    res = res.assign_coords(
-        window=("window", np.arange(len(wins))),
-        window_label=("window", [w["label"] for w in wins]),
-        window_t_min=("window", [w["t_min"] for w in wins]),
-        window_t_max=("window", [w["t_max"] for w in wins]),
-        window_decades=("window", [w["decades"] for w in wins]),
-    )
-    res["t_first"].attrs.update(long_name="first time fitted", units="1")
-    res["t_last"].attrs.update(long_name="last time fitted", units="1")
+    extras: dict[str, xr.DataArray] = {}
     th = _theory(ds, y) if needs else None
     if th is not None:
         consts, g = th
         for key, const in consts.items():
-            res[key] = const.drop_vars("time", errors="ignore")
-            res[key].attrs.update(long_name=f"the theory's {key[0]} of Eq. (28)/(30) "
-                                          "(c = D e^(1/gamma)/B, d from rho(t=0))", units="1")
+            extras[key] = const.drop_vars("time", errors="ignore")
         if "d_theory" in consts:
+            sels = [(ds["time"] >= w["t_min"]) & (ds["time"] <= w["t_max"]) for w in wins]
             rms = []
             for func in (asymptotic, asymptotic_implicit):
                 curve = xr.apply_ufunc(func, ds["time"], consts["c_theory"],
                                        consts["d_theory"], g, dask="parallelized",
                                        output_dtypes=[np.float64])
-                per = []
-                for w in wins:
-                    sel = (ds["time"] >= w["t_min"]) & (ds["time"] <= w["t_max"])
-                    per.append(np.sqrt(((y - curve) ** 2).where(sel).mean("time")))
-                rms.append(xr.concat(per, dim="window"))
-            res["rms_theory"] = xr.concat(rms, dim="theory").assign_coords(
-                window=res["window"], theory=["asymptotic", "implicit"]
+                sq = (y - curve) ** 2
+                rms.append(xr.concat([np.sqrt(sq.where(sel).mean("time")) for sel in sels],
+                                     dim="window"))
+            extras["rms_theory"] = xr.concat(rms, dim="theory").assign_coords(
+                window=np.arange(len(wins)), theory=["asymptotic", "implicit"]
             ).drop_vars("time", errors="ignore")
-            res["rms_theory"].attrs.update(
-                long_name="residual RMS of Eq. (30) (asymptotic) and Eq. (28) (implicit) "
-                          "with the theory's c and d, no fit", units="1")
+    # one Dask graph for a chunked run: every law, window and chunk in parallel
+    done = iter(computed([f for f, _ in results] + list(extras.values())))
+    fits = [next(done) for _ in results]
+    extras = {k: next(done) for k in extras}
+    nvary = [nv for _, nv in results]
+    rename = {"x_first": "t_first", "x_last": "t_last"}
+    n = len(laws)
+    per_window = [stack_laws(fits[i * n:(i + 1) * n], laws,
+                             _nparams(laws, dict(zip(laws, nvary[i * n:(i + 1) * n],
+                                                     strict=True))), rename)
+                  for i in range(len(wins))]
+    res = stack_windows(per_window, {
+        "window": np.arange(len(wins)),
+        "window_label": [w["label"] for w in wins],
+        "window_t_min": [w["t_min"] for w in wins],
+        "window_t_max": [w["t_max"] for w in wins],
+        "window_decades": [w["decades"] for w in wins],
+    })
+    res.variables["t_first"].attrs.update(long_name="first time fitted", units="1")
+    res.variables["t_last"].attrs.update(long_name="last time fitted", units="1")
+    for key in ("c_theory", "d_theory"):
+        if key in extras:
+            res.put_array(key, extras[key])
+            res.variables[key].attrs.update(
+                long_name=f"the theory's {key[0]} of Eq. (28)/(30) "
+                          "(c = D e^(1/gamma)/B, d from rho(t=0))", units="1")
+    if "rms_theory" in extras:
+        res.put_array("rms_theory", extras["rms_theory"])
+        res.variables["rms_theory"].attrs.update(
+            long_name="residual RMS of Eq. (30) (asymptotic) and Eq. (28) (implicit) "
+                      "with the theory's c and d, no fit", units="1")
     wattrs = {
         "fit_windows": "; ".join(
             f"{w['label']}: {w['t_min']:g} <= t <= {w['t_max']:g}" for w in wins),
@@ -721,15 +644,15 @@ def _compare_profiles(ds: xr.Dataset, y: xr.DataArray, laws: Sequence[str],
 
 def _profiles_result(results: Sequence[tuple[xr.Dataset, int]], *, ds: xr.Dataset,
                      sub: xr.Dataset, laws: Sequence[str], times: npt.ArrayLike
-                     ) -> tuple[xr.Dataset, dict[str, str]]:
+                     ) -> tuple[Table, dict[str, str]]:
     """Stack the profile fits (in the order of the calls)."""
-    fits, nvary = [], {}
-    for name, (f, nv) in zip(laws, results, strict=True):
-        fits.append(f)
-        nvary[name] = nv
-    res = _stack_laws(fits, laws, nvary).rename({"x_first": "z_first", "x_last": "z_last"})
-    if "interface" in sub:
-        res["interface"] = sub["interface"].astype(np.int64)
+    interface = sub["interface"].astype(np.int64) if "interface" in sub else None
+    *fits, interface = computed([f for f, _ in results] + [interface])
+    nvary = dict(zip(laws, [nv for _, nv in results], strict=True))
+    res = stack_laws(fits, laws, _nparams(laws, nvary),
+                     {"x_first": "z_first", "x_last": "z_last"})
+    if interface is not None:
+        res.put_array("interface", interface)
     wattrs = {
         "fit_windows": f"whole column z = 1 .. {int(ds['z'].values.max())} at t = "
                        + ", ".join(f"{t:g}" for t in np.atleast_1d(times)),
@@ -738,20 +661,6 @@ def _profiles_result(results: Sequence[tuple[xr.Dataset, int]], *, ds: xr.Datase
                      "holds the fraction b - floor(b))",
     }
     return res, wattrs
-
-
-def _endpoints(res: xr.Dataset) -> xr.Dataset:
-    """``endpoint``: where the optimiser stopped, for every fit that ran.
-
-    Equal to ``value`` for successful fits; for flagged fits with a finite chi-square
-    (whose ``value`` is NaN when they did not converge) the parameters lmfit ended on
-    (the point their AIC belongs to), recorded by the fits themselves; NaN otherwise.
-    """
-    ran = np.isfinite(res["chisqr"])
-    res["endpoint"] = res["endpoint"].where(ran, res["value"])
-    res["endpoint"].attrs = {"long_name": "parameters where the optimiser stopped (= value "
-                                          "when success; also for flagged fits)"}
-    return res
 
 
 def law_curve(res: xr.Dataset, law: str, x: npt.ArrayLike, **index: int) -> FloatArray:
