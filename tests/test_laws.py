@@ -358,6 +358,13 @@ SEPARABLE = {
     "two_exp": (TwoExponentialsModel, dict(tau1=50.0, tau2=2e4)),
     "power": (PowerLawModel, dict(tau=300.0, p=0.4)),
     "stretched": (StretchedExponentialModel, dict(tau=5e3, beta=0.35)),
+    # no linear parameter: the projection is the law itself in log coordinates
+    "asymptotic": (lambda: AsymptoticModel(gamma=1.0), dict(c=0.0053, d=13.0)),
+    "implicit": (lambda: ImplicitAsymptoticModel(gamma=1.0), dict(c=0.0053, d=13.0)),
+    "asymptotic_free_gamma": (lambda: AsymptoticModel(gamma=1.0, free_gamma=True),
+                              dict(c=0.0053, d=13.0, gamma=1.0)),
+    "implicit_free_gamma": (lambda: ImplicitAsymptoticModel(gamma=1.0, free_gamma=True),
+                            dict(c=0.0053, d=13.0, gamma=1.0)),
 }
 
 
@@ -366,19 +373,31 @@ def test_separable_form_is_the_law_and_its_derivatives_are_right(law):
     factory, theta = SEPARABLE[law]
     model = factory()
     sep = model.separable()
-    truth = RELAX[law][1]
+    base = law.replace("_free_gamma", "")
+    truth = RELAX[base][1]
+    assert set(sep.nonlinear) | set(sep.linear) == {n for n in model.param_names
+                                                     if model.make_params()[n].vary}
     f0, df0, Phi, dPhi = sep.terms(T, *[theta[n] for n in sep.nonlinear])
     c = np.array([truth[n] for n in sep.linear])
-    np.testing.assert_allclose(Phi @ c + (0.0 if f0 is None else f0), _relax_curve(law, T),
+    np.testing.assert_allclose(Phi @ c + (0.0 if f0 is None else f0), _relax_curve(base, T),
                                rtol=1e-13, atol=1e-15)
+    assert (f0 is None) == (df0 is None)
+
+    def at(k, sign):  # the terms with nonlinear parameter k moved by sign x 1e-6 relative
+        name = sep.nonlinear[k]
+        moved = dict(theta, **{name: theta[name] * (1.0 + sign * 1e-6)})
+        return sep.terms(T, *[moved[n] for n in sep.nonlinear])
+
     for k, name in enumerate(sep.nonlinear):  # central differences, relative step 1e-6
         h = 1e-6 * theta[name]
-        up = dict(theta, **{name: theta[name] + h})
-        dn = dict(theta, **{name: theta[name] - h})
-        num = (sep.terms(T, *[up[n] for n in sep.nonlinear])[2]
-               - sep.terms(T, *[dn[n] for n in sep.nonlinear])[2]) / (2 * h)
+        up, dn = at(k, 1.0), at(k, -1.0)
+        num = (up[2] - dn[2]) / (2 * h)
         np.testing.assert_allclose(dPhi[:, :, k], num, rtol=1e-6,
-                                   atol=1e-9 * np.abs(num).max())
+                                   atol=1e-9 * max(np.abs(num).max(initial=0.0), 1e-300))
+        if f0 is not None:
+            num0 = (up[0] - dn[0]) / (2 * h)
+            np.testing.assert_allclose(df0[:, k], num0, rtol=1e-5,
+                                       atol=1e-9 * np.abs(num0).max())
 
 
 @pytest.mark.parametrize("law", list(SEPARABLE))
@@ -386,7 +405,7 @@ def test_refined_fit_equals_the_plain_lmfit_fit(law):
     """On well-posed noisy data the projected start changes nothing but the cost."""
     factory, _ = SEPARABLE[law]
     rng = np.random.default_rng(17)
-    y = _relax_curve(law, T) + rng.normal(0.0, 2e-4, T.size)
+    y = _relax_curve(law.replace("_free_gamma", ""), T) + rng.normal(0.0, 2e-4, T.size)
     plain = fit_slice(factory(), T, y)
     fast = fit_slice(factory(), T, y, refine=refine_separable)
     assert plain.success and fast.success, (plain.message, fast.message)
@@ -408,7 +427,28 @@ def test_solve_separable_keeps_bounds_and_refine_keeps_the_guess_when_it_must():
     p0 = model.guess(y, t=T)
     p0["p"].set(vary=False)  # a fixed parameter of the projection: no refinement
     assert refine_separable(model, T, y, p0) is p0
-    assert refine_separable(AsymptoticModel(gamma=1.0), T, y, p0) is p0  # not separable
+    assert refine_separable(FermiDiracModel(), T, y, p0) is p0  # no separable form
+
+
+def test_eq30_over_a_degenerate_window_reaches_its_minimum_on_the_bound_cheaply():
+    """Over the last decade of a slow relaxation d of Eq. (30) runs to its bound d -> 1;
+    the projected fit ends at the minimum over c with d on the bound (an independent
+    1-D minimisation), in a few evaluations, flagged as not identified."""
+    from scipy.optimize import minimize_scalar
+
+    t = np.geomspace(1e5, 1e6, 10)
+    y = knight(t, rho_inf=0.9923, delta_rho_inf=0.16, G=0.25, tau=500.0)  # not Eq. (30)
+    model = granlog.fit.compare._model("asymptotic", gamma=1.0, restarts=1)
+    fast = fit_slice(model, t, y, refine=refine_separable)
+    plain = fit_slice(model, t, y)
+    d_lo = model.make_params()["d"].min
+    best = minimize_scalar(lambda lc: np.sum((asymptotic(t, np.exp(lc), d_lo, 1.0) - y) ** 2),
+                           bracket=(-5.0, 5.0), tol=1e-12)
+    chisqr = STATS.index("chisqr")
+    assert not fast.success and not fast.identified, fast.message
+    assert fast.stats[chisqr] <= plain.stats[chisqr] * (1 + 1e-9)
+    assert fast.stats[chisqr] <= best.fun * (1 + 1e-6)
+    assert fast.stats[STATS.index("nfev")] < 0.1 * plain.stats[STATS.index("nfev")]
 
 
 def _reference_fit(model, t, y, n_starts=3, seed=0):
@@ -498,7 +538,9 @@ def test_projection_off_is_plain_lmfit_with_the_same_verdict(small_run):
     assert both.sum() >= 0.8 * both.size
     pull = (np.abs(fast["value"] - plain["value"]) / plain["stderr"]).where(both)
     assert float(pull.max()) < 0.1
-    # the laws without a separable form take the same path: bitwise the same fits
+    # Eq. (30) and Eq. (28) are projected too (no linear parameter): the same minimum
+    # where both succeed, never a worse one, with fewer lmfit evaluations
     for law in ("asymptotic", "implicit"):
-        xr.testing.assert_identical(fast["value"].sel(law=law), plain["value"].sel(law=law))
-    assert (fast["nfev"] <= plain["nfev"]).sel(law=["knight", "power"]).all()
+        f, p = fast.sel(law=law), plain.sel(law=law)
+        assert bool((f["chisqr"] <= p["chisqr"] * (1 + 1e-7)).all()), law
+    assert (fast["nfev"] <= plain["nfev"]).sel(law=["knight", "power", "asymptotic"]).all()

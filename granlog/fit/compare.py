@@ -198,9 +198,9 @@ def _fit(y: xr.DataArray, name: str, *, dim: str, mask: xr.DataArray,
     """fit_along for one law; Eq. (30) once per distinct gamma of a sweep.
 
     With ``refine`` (default :func:`~granlog.fit.core.refine_separable`), laws with a
-    separable form (``separable()``: Eq. (1) and the rivals with a final density) start
-    lmfit from the variable-projection solution; the others, or all with ``refine =
-    None``, from their guess.
+    separable form (``separable()``: Eq. (1), the rivals with a final density, and
+    Eq. (30)/(28) without linear parameters) start lmfit from the variable-projection
+    solution; the others, or all with ``refine = None``, from their guess.
     """
     def along(data: xr.DataArray, model: Any) -> xr.Dataset:
         return fit_along(data, model, dim=dim, mask=mask, fit_kws=fit_kws, errors=errors,
@@ -453,8 +453,9 @@ def compare_laws(ds: xr.Dataset, laws: str | Sequence[str] | None = None,
         Dimension over which the verdict counts wins (default ``seed``).
     projection : bool
         Start the fits of the laws that are linear in some parameters (Eq. (1) and
-        the rivals with a final density) from their variable-projection solution
-        (:func:`granlog.fit.core.refine_separable`; default), or from their guess alone
+        the rivals with a final density) from their variable-projection solution, and
+        Eq. (30)/(28) from a fit in logarithmic coordinates with their analytic
+        Jacobian (:func:`granlog.fit.core.refine_separable`; default), or from their guess alone
         (``False``: lmfit only, as granlog 0.1 did; slower, same criteria). See
         docs/fitting.md.
     workers : int

@@ -293,6 +293,53 @@ def stretched_exponential_terms(t: FloatArray, tau: float, beta: float) -> Terms
     return None, None, Phi, dPhi
 
 
+def asymptotic_terms(t: FloatArray, c: float, d: float, gamma: float) -> Terms:
+    """Eq. (30) as a :class:`~granlog.fit.core.Separable` with no linear parameter.
+
+    ``f0 = 1 - 1/(gamma L)`` with ``L = ln(d + c t)``, and its derivatives with respect
+    to ``(c, d, gamma)``: ``t/(gamma L^2 (d + c t))``, ``1/(gamma L^2 (d + c t))``,
+    ``1/(gamma^2 L)``. The projection is then Levenberg-Marquardt on (log c, log(d - 1))
+    with the analytic Jacobian (:func:`granlog.fit.core.solve_separable`).
+    """
+    Y = d + c * t
+    L = np.log(Y)
+    f0 = 1.0 - 1.0 / (gamma * L)
+    w = 1.0 / (gamma * L * L * Y)
+    df0 = np.stack([t * w, w, 1.0 / (gamma * gamma * L)], axis=-1)
+    return f0, df0, np.zeros((t.size, 0)), np.zeros((t.size, 0, 3))
+
+
+def asymptotic_implicit_terms(t: FloatArray, c: float, d: float, gamma: float) -> Terms:
+    """Eq. (28) (:func:`asymptotic_implicit`) as a :class:`~granlog.fit.core.Separable`
+    with no linear parameter.
+
+    With ``u = 1/(gamma (1 - rho))`` solving ``u - ln gamma - 2 ln u = ln Y``, ``Y = c t +
+    d``: ``du/dY = 1/(Y (1 - 2/u))``, ``du/dgamma = 1/(gamma (1 - 2/u))`` and ``drho =
+    du/(gamma u^2) + dgamma/(gamma^2 u)``. Below the branch point (``u = 2``, where the
+    function is held constant) the derivatives are 0.
+    """
+    f0 = asymptotic_implicit(t, c, d, gamma)
+    u = 1.0 / (gamma * (1.0 - f0))
+    Y = c * t + d
+    live = u > 2.0 * (1.0 + 1e-12)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.where(live, 1.0 / (1.0 - 2.0 / u), 0.0)
+        dr_du = 1.0 / (gamma * u * u)
+        w = dr_du * k / Y
+        dg = np.where(live, 1.0 / (gamma * gamma * u) + dr_du * k / gamma, 0.0)
+    df0 = np.stack([np.where(live, t * w, 0.0), np.where(live, w, 0.0), dg], axis=-1)
+    return f0, df0, np.zeros((t.size, 0)), np.zeros((t.size, 0, 3))
+
+
+def _fixed_gamma(terms: Callable[..., Terms], gamma: float) -> Callable[..., Terms]:
+    """``terms(t, c, d)`` of a law whose gamma is fixed at ``gamma`` (derivatives in c, d)."""
+    def fixed(t: FloatArray, c: float, d: float) -> Terms:
+        f0, df0, Phi, _ = terms(t, c, d, gamma)
+        assert df0 is not None
+        return f0, df0[:, :2], Phi, np.zeros((t.size, 0, 2))
+    return fixed
+
+
 #: Eq. (1) as a separable law (for :func:`granlog.fit.core.refine_separable`).
 KNIGHT_SEPARABLE = Separable(nonlinear=("G", "tau"), linear=("rho_inf", "delta_rho_inf"),
                              terms=knight_terms)
@@ -603,6 +650,23 @@ class AsymptoticModel(_Law):
         self.set_param_hint("d", min=1.0 + 1e-9)
         self.set_param_hint("gamma", value=self.gamma, min=_TINY, vary=self.free_gamma)
 
+    #: The law's value and derivatives in (c, d, gamma) (see :meth:`separable`).
+    _terms = staticmethod(asymptotic_terms)
+
+    def separable(self) -> Separable:
+        """The law as a :class:`~granlog.fit.core.Separable` without linear parameters.
+
+        Its projection (:func:`granlog.fit.core.refine_separable`) is Levenberg-Marquardt
+        in logarithmic coordinates with the analytic Jacobian: over a short window ``c``
+        and ``d`` are nearly degenerate and lmfit, from the guess, crawls along the
+        valley for thousands of evaluations. Nonlinear parameters ``(c, d)``, with the
+        model's fixed ``gamma``, or ``(c, d, gamma)`` when ``free_gamma``.
+        """
+        if self.free_gamma:
+            return Separable(nonlinear=("c", "d", "gamma"), linear=(), terms=self._terms)
+        return Separable(nonlinear=("c", "d"), linear=(),
+                         terms=_fixed_gamma(self._terms, self.gamma))
+
     def guess(self, data: npt.ArrayLike, t: npt.ArrayLike | None = None,
               gamma: float | None = None, **kwargs: Any) -> Any:
         """From ``u = 1/(gamma (1 - rho)) = ln(d + c t)``.
@@ -645,6 +709,8 @@ class ImplicitAsymptoticModel(AsymptoticModel):
         self.set_param_hint("c", min=_TINY)
         self.set_param_hint("d", min=self._d_min(self.gamma))
         self.set_param_hint("gamma", value=self.gamma, min=_TINY, vary=self.free_gamma)
+
+    _terms = staticmethod(asymptotic_implicit_terms)
 
     @staticmethod
     def _log_y(e: FloatArray, g: float) -> FloatArray:
