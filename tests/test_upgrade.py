@@ -141,6 +141,12 @@ def old(tmp_path):
     return tmp_path
 
 
+def _unstamped(history):
+    """The history lines without their UTC time stamps (to the second)."""
+    return [line.split(" ", 1)[1] if line[:4].isdigit() and line[10:11] == "T" else line
+            for line in history.splitlines()]
+
+
 def test_upgrade_command(old, capsys):
     out = old / "new.nc"
     assert main(["upgrade", str(old / "sweep.nc"), "-o", str(out)]) == 0
@@ -148,7 +154,9 @@ def test_upgrade_command(old, capsys):
     assert "upgraded to archive format 2" in text and "sweep_gamma" in text
     new, changes = read_archive(out)
     assert changes == []  # written in the current format
-    xr.testing.assert_identical(new, open_archive(old / "sweep.nc"))
+    again = open_archive(old / "sweep.nc")  # upgraded in memory, maybe a second later
+    assert _unstamped(new.attrs.pop("history")) == _unstamped(again.attrs.pop("history"))
+    xr.testing.assert_identical(new, again)
     with netCDF4.Dataset(out) as nc:
         assert int(nc.granlog_format) == 2 and "gamma" not in nc.ncattrs()
     before = (old / "fit_knight.nc").read_bytes()

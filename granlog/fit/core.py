@@ -629,6 +629,45 @@ def _fit_block_locked(y: FloatArray, x: FloatArray, mask: npt.NDArray[np.bool_],
     return value, stderr, init, correl, stats, texts, endpoint
 
 
+#: The core dimensions of the seven outputs of :func:`_fit_block`.
+_OUTPUT_CORE_DIMS = [["param"], ["param"], ["param"], ["param", "param2"], ["stat"],
+                     ["text"], ["param"]]
+#: Fit in-memory data without ``xarray.apply_ufunc`` (see :func:`_eager_fit`).
+_FAST_EAGER = True
+
+
+def _eager_fit(y: xr.DataArray, x: xr.DataArray, mask: xr.DataArray, dim: str,
+               kwargs: Mapping[str, Any]) -> tuple[xr.DataArray, ...] | None:
+    """What ``xarray.apply_ufunc(_fit_block, ...)`` returns, for in-memory data.
+
+    The common case of :func:`fit_along` (NumPy-backed ``y``; ``x`` and ``mask`` along
+    ``dim`` only, on ``y``'s own ``dim`` index) built directly: the same outputs (dims,
+    coordinates, ``y``'s attributes) without apply_ufunc's alignment and merging,
+    which cost about as much as the fits of a few seeds. Any other case returns None
+    (apply_ufunc then does it; ``tests/test_fit_core.py`` checks both agree).
+    """
+    if y.chunks is not None or x.dims != (dim,) or mask.dims != (dim,):
+        return None
+    for other in (x, mask):
+        if dim in other.indexes and dim in y.indexes and not other.indexes[dim].equals(
+                y.indexes[dim]):
+            return None  # apply_ufunc's exact join would refuse: let it say so
+        if any(dim not in other[c].dims and c not in y.coords for c in other.coords):
+            return None  # a coordinate only x or mask has: apply_ufunc merges it
+    yt = y.transpose(..., dim)
+    lead = yt.dims[:-1]
+    res = _fit_block(np.asarray(yt.values, dtype=np.float64),
+                     np.asarray(x.values, dtype=np.float64), np.asarray(mask.values),
+                     **kwargs)
+    coords = {c: y.coords[c].variable for c in y.coords if dim not in y[c].dims}
+    attrs = {} if xr.get_options()["keep_attrs"] is False else dict(y.attrs)
+    outs = []
+    for arr, core in zip(res, _OUTPUT_CORE_DIMS, strict=True):
+        # apply_ufunc keeps the first argument's attributes ("override")
+        outs.append(xr.DataArray(arr, dims=(*lead, *core), coords=coords, attrs=attrs))
+    return tuple(outs)
+
+
 def fit_along(y: xr.DataArray, model: Any, *, dim: str, x: xr.DataArray | None = None,
               mask: xr.DataArray | None = None, min_points: int | None = None,
               bound_tol: float = 1e-8, fit_kws: Mapping[str, Any] | None = None,
@@ -684,34 +723,44 @@ def fit_along(y: xr.DataArray, model: Any, *, dim: str, x: xr.DataArray | None =
     npar = len(names)
     if y.chunks is not None:
         y = y.chunk({dim: -1})
-    core = [[dim], [dim], [dim]]
-    out = xr.apply_ufunc(
-        _fit_block, y.astype(np.float64), x, mask,
-        input_core_dims=core,
-        output_core_dims=[["param"], ["param"], ["param"], ["param", "param2"], ["stat"],
-                          ["text"], ["param"]],
-        kwargs={"model": model, "min_points": min_points, "bound_tol": bound_tol,
-                "fit_kws": fit_kws, "guess_kws": guess_kws, "refine": refine},
-        dask="parallelized",
-        output_dtypes=[np.float64] * 5 + [object, np.float64],
-        dask_gufunc_kwargs={"output_sizes": {"param": npar, "param2": npar,
-                                             "stat": len(STATS), "text": len(_TEXTS)}},
-    )
+    kwargs = {"model": model, "min_points": min_points, "bound_tol": bound_tol,
+              "fit_kws": fit_kws, "guess_kws": guess_kws, "refine": refine}
+    out = _eager_fit(y, x, mask, dim, kwargs) if _FAST_EAGER else None
+    if out is None:
+        out = xr.apply_ufunc(
+            _fit_block, y.astype(np.float64), x, mask,
+            input_core_dims=[[dim], [dim], [dim]],
+            output_core_dims=_OUTPUT_CORE_DIMS,
+            kwargs=kwargs,
+            dask="parallelized",
+            output_dtypes=[np.float64] * 5 + [object, np.float64],
+            dask_gufunc_kwargs={"output_sizes": {"param": npar, "param2": npar,
+                                                 "stat": len(STATS), "text": len(_TEXTS)}},
+        )
     value, stderr, init, correl, stats, texts, ends = out
-    data = {"value": value, "stderr": stderr, "init_value": init, "correl": correl}
+    # one Dataset from Variables on the outputs' shared coordinates (building it from
+    # twenty DataArrays aligns and merges their coordinates twenty times)
+    st, tx = stats.variable, texts.variable
+
+    def column(v: xr.Variable, k: int) -> xr.Variable:
+        return v[..., k].copy(deep=False)
+
+    data: dict[str, xr.Variable] = {"value": value.variable, "stderr": stderr.variable,
+                                    "init_value": init.variable, "correl": correl.variable}
     for k, name in enumerate(STATS):
-        data[name] = stats.isel(stat=k, drop=True)
-    data["ndata"] = data["ndata"].fillna(0).astype(np.int64)
-    data["nfev"] = data["nfev"].fillna(0).astype(np.int64)
-    data["success"] = data["success"] == 1.0
-    data["identified"] = data["identified"] == 1.0
-    data["message"] = texts.isel(text=0, drop=True)
-    data["report"] = texts.isel(text=1, drop=True)
+        data[name] = column(st, k)
+    for name in ("ndata", "nfev"):
+        data[name] = data[name].fillna(0).astype(np.int64)
+    for name in ("success", "identified"):
+        data[name] = data[name] == 1.0
+    data["message"] = column(tx, 0)
+    data["report"] = column(tx, 1)
     if endpoint:
-        data["endpoint"] = ends
-    ds = xr.Dataset(data).assign_coords(
-        param=("param", names, {"long_name": COORD_META["param"][0]}),
-        param2=("param2", names, {"long_name": COORD_META["param2"][0]}))
+        data["endpoint"] = ends.variable
+    coords: dict[Any, Any] = {c: value.coords[c].variable for c in value.coords}
+    coords["param"] = xr.Variable("param", names, {"long_name": COORD_META["param"][0]})
+    coords["param2"] = xr.Variable("param2", names, {"long_name": COORD_META["param2"][0]})
+    ds = xr.Dataset({k: v.copy(deep=False) for k, v in data.items()}, coords=coords)
     for name, (long_name, units) in _META.items():
         if name not in ds:
             continue
