@@ -181,7 +181,8 @@ def knight_variants(ds: xr.Dataset, setup: PaperSetup) -> Variants:
 
 
 def profile_variants(ds: xr.Dataset, times: tuple[float, ...] | list[float],
-                     z_mins: tuple[int, ...] = (2, 1, 3, 5)) -> Variants:
+                     z_mins: tuple[int, ...] = (2, 1, 3, 5), *,
+                     known: dict[int, xr.Dataset] | None = None) -> Variants:
     """Profile fits of one run with several lowest sites ``z_min`` (top_exclude = 3).
 
     Eq. (13) does not describe the few sites next to the wall, so the fitted s and
@@ -195,6 +196,9 @@ def profile_variants(ds: xr.Dataset, times: tuple[float, ...] | list[float],
         Profile times to fit.
     z_mins : tuple of int
         Lowest sites fitted, one fit each (the first is the default rule).
+    known : dict, optional
+        ``z_min -> fits`` already made with ``fit_profile(ds, times=times, z_min=...)``
+        (e.g. the headline fits, z_min = 2), used instead of fitting again.
 
     Returns
     -------
@@ -203,7 +207,9 @@ def profile_variants(ds: xr.Dataset, times: tuple[float, ...] | list[float],
     """
     out = {}
     for z0 in z_mins:
-        fits = fit_profile(ds, times=list(times), z_min=z0)
+        fits = (known or {}).get(z0)
+        if fits is None:
+            fits = fit_profile(ds, times=list(times), z_min=z0)
         out[z0] = (fits, ensemble_summary(fits))
     return out
 
@@ -249,12 +255,23 @@ def _profile_job(ds3: xr.Dataset, times: tuple[float, ...], source: str, path: P
     return prof, psum
 
 
-def _compare_job(finish: Any, results: list[Any], source: str, path: Path) -> xr.Dataset:
-    """The law comparison from its fits, archived."""
+def _compare_job(finish: Any, results: list[Any], source: str, path: Path, run: xr.Dataset,
+                 figure: str) -> tuple[xr.Dataset, str]:
+    """The law comparison from its fits, archived, and its section of the report."""
     cmp2 = finish(results)
     cmp2.attrs["source_path"] = source
     to_netcdf(cmp2, path)
-    return cmp2
+    return cmp2, compare_report_section(run, result=cmp2, figure=figure)
+
+
+def _profile_variants_job(ds3: xr.Dataset, times: tuple[float, ...],
+                          prof: tuple[xr.Dataset, xr.Dataset]) -> Variants:
+    """:func:`profile_variants`, the default rule's fits (z_min = 2) taken from ``prof``."""
+    return profile_variants(ds3, times, known={2: prof[0]})
+
+
+def _draw_compare(cmp: tuple[xr.Dataset, str], ds: xr.Dataset, path: Path) -> None:
+    plot_compare(cmp[0], ds, path)
 
 
 def _draw(plot: Any, *args: Any, **kwargs: Any) -> None:
@@ -401,13 +418,13 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     say(f"Figs. 1-2: map Eq. (10), L = {s2.L}, gamma = {s2.gamma}, D = {s2.D}, "
         f"{s2.n_seeds} seeds, origin at gap {s2.gap_threshold}, t = 0 .. {s2.t_max:g}")
     ds2 = run(s2, progress=progress)
-    paths["fig2-run"] = to_netcdf(ds2, out / "fig2-run.nc")
+    paths["fig2-run"] = out / "fig2-run.nc"  # archived by a task of the graph below
     s3 = setup.fig3
     say(f"Fig. 3: map Eq. (10), L = {s3.L}, gamma = {s3.gamma}, D = {s3.D}, "
         f"{s3.n_seeds} seeds, profiles at t = {', '.join(f'{t:g}' for t in setup.fig3_times)}"
         " from the start")
     ds3 = run(s3, progress=progress)
-    paths["fig3-run"] = to_netcdf(ds3, out / "fig3-run.nc")
+    paths["fig3-run"] = out / "fig3-run.nc"
 
     say(f"fitting Eq. (1) and Eq. (13), comparing Eq. (1) with rival laws "
         f"(granlog.compare_laws), figures: {workers} process{'es' if workers > 1 else ''}")
@@ -429,24 +446,26 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
                                       dask_key_name="Eq. (1) fits and variants")
     prof_t = delayed(_profile_job)(ds3, setup.fig3_times, src3, paths["fig3-profile"],
                                    dask_key_name="Eq. (13) fits")
-    pvariants_t = delayed(profile_variants)(ds3, setup.fig3_times,
-                                            dask_key_name="Eq. (13) variants")
+    pvariants_t = delayed(_profile_variants_job)(ds3, setup.fig3_times, prof_t,
+                                                 dask_key_name="Eq. (13) variants")
+    runs_t = [delayed(to_netcdf)(ds, paths[name], dask_key_name=f"archive {name}")
+              for name, ds in (("fig2-run", ds2), ("fig3-run", ds3))]
     fits_t = [delayed(call, pure=False)(dask_key_name=f"compare fit: {label}")
               for call, label in zip(ctasks.calls, ctasks.labels, strict=True)]
-    cmp_t = delayed(_compare_job)(ctasks.finish, fits_t, src2, paths["fig2-compare"],
-                                  dask_key_name="compare ranking")
+    cmp_t = delayed(_compare_job)(ctasks.finish, fits_t, src2, paths["fig2-compare"], lg2,
+                                  "laws-fig2.png", dask_key_name="compare ranking")
     drawn = [
         delayed(_draw)(plot_profiles, ds2, path=paths["fig1"], dask_key_name="figure 1"),
         delayed(_draw_fig2)(ds2, variants_t, setup.log_times, paths["fig2"], ref2,
                             dask_key_name="figure 2"),
         delayed(_draw_fig3)(ds3, prof_t, paths["fig3"], setup.reference3 or None,
                             dask_key_name="figure 3"),
-        delayed(_draw)(plot_compare, cmp_t, lg2, paths["laws"],
-                       dask_key_name="compare figure"),
+        delayed(_draw_compare)(cmp_t, lg2, paths["laws"], dask_key_name="compare figure"),
+        *runs_t,
     ]
     if workers > 1:
         preload()  # the forked workers start with matplotlib loaded
-    variants, (prof, psum), pvariants, cmp2, *_ = _compute(
+    variants, (prof, psum), pvariants, (cmp2, cmp_section), *_ = _compute(
         [variants_t, prof_t, pvariants_t, cmp_t, *drawn], workers)
 
     say("report")
@@ -459,7 +478,7 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     paths["report"] = out / "report.md"
     write_text(paths["report"], _report(setup, ds2, ds3, knight, ksum, variants, prof, psum,
                                         pvariants, seconds, __version__)
-               + "\n" + compare_report_section(lg2, result=cmp2, figure="laws-fig2.png"),
+               + "\n" + cmp_section,
                what="report")
     say(f"done: {out}/report.md")
     return {"paths": paths, "knight": knight, "knight_summary": ksum, "variants": variants,
