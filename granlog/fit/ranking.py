@@ -107,7 +107,8 @@ def _fill_dtype(dtype: np.dtype[Any]) -> np.dtype[Any]:
 
 def computed(objs: Sequence[Any]) -> list[Any]:
     """The xarray objects ``objs`` computed in one Dask graph (as they are when eager)."""
-    lazy = [o is not None and any(v.chunks is not None for v in _variables(o)) for o in objs]
+    lazy = [o is not None and any(hasattr(v.data, "__dask_graph__") for v in _variables(o))
+            for o in objs]
     if not any(lazy):
         return list(objs)
     import dask
@@ -133,7 +134,7 @@ def stack_laws(fits: Sequence[xr.Dataset], laws: Sequence[str], nparams: npt.NDA
     ``has_param(law, param)`` and ``nparams(law)``.
     """
     first = fits[0]
-    names = [list(map(str, f["param"].values)) for f in fits]
+    names = [list(map(str, f.variables["param"].values)) for f in fits]
     params = _union(tuple(n) for n in names)
     for f in fits[1:]:
         if list(f.data_vars) != list(first.data_vars):
@@ -170,7 +171,7 @@ def stack_laws(fits: Sequence[xr.Dataset], laws: Sequence[str], nparams: npt.NDA
         [c for c in first.coords if c not in first.indexes]
     for c in coords:
         if c in PARAMS:
-            out[c] = xr.IndexVariable((c,), np.array(params), dict(first[c].attrs))
+            out[c] = xr.IndexVariable((c,), np.array(params), dict(first.variables[c].attrs))
         else:
             out[c] = first.variables[c].copy(deep=False)
     out["law"] = xr.IndexVariable(("law",), np.array(list(laws)))
