@@ -13,6 +13,12 @@ alternated so that both see the same load, best of the repeats:
 The job's stages come from its status lines; the seconds of each task of its graph of
 fits and figures (run on 2 processes after the simulations) from dask's Profiler.
 
+The same comparison as commands, as a user types them (``granlog paper -o DIR`` against
+``granlog run fig2.toml -o ...`` and ``granlog run fig3.toml -o ...`` of the same two
+scenes, written to TOML), is timed too: each command pays its own start-up (imports,
+the compiled kernels' cache), two of them on the side of the simulations, so that
+ratio is the lower; the in-process ratio above, start-up excluded, is the goal's.
+
 The machine is shared: the load average is recorded at the start and the end.
 ``granlog bench --only paper [--quick] -o bench-out``; writes ``paper_job.md``,
 ``paper_job.json`` and ``paper_job.png`` into ``bench-out/paper``.
@@ -22,7 +28,9 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import re
+import subprocess
 import sys
 import tempfile
 import time
@@ -87,6 +95,33 @@ def _job(quick, out):
     return wall, stages, _tasks(prof.results)
 
 
+def _granlog(*args):
+    """Wall time of one ``granlog`` command (this interpreter's), output discarded."""
+    script = Path(sys.executable).with_name("granlog")  # the console script beside python
+    cmd = [str(script), *args, "--no-progress"]
+    env = {**os.environ, "GRANLOG_DEBUG": "1"}
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                   env=env)
+    return time.perf_counter() - t0
+
+
+def _commands(setup, quick, tmp, repeats):
+    """``granlog paper`` against ``granlog run`` of its two scenes, as commands."""
+    scenes = {}
+    for name, scene in (("fig2", setup.fig2), ("fig3", setup.fig3)):
+        scenes[name] = Path(tmp) / f"{name}.toml"
+        scene.to_toml(scenes[name])
+    q = ["--quick"] if quick else []
+    runs, jobs = [], []
+    for k in range(repeats):
+        runs.append(sum(_granlog("run", str(scenes[n]), "-o", str(Path(tmp) / f"cli-{n}-{k}.nc"))
+                        for n in scenes))
+        jobs.append(_granlog("paper", *q, "--seeds", "4", "-o", str(Path(tmp) / f"cli-job{k}")))
+    return {"runs_all_s": runs, "job_all_s": jobs, "runs_s": min(runs), "job_s": min(jobs),
+            "ratio": min(jobs) / min(runs)}
+
+
 def _plot(res, path):
     ratio_bars(path, ["simulations alone\n(granlog run x 2)", "granlog paper"],
                [res["simulations_s"], res["job_s"]],
@@ -127,6 +162,17 @@ def _markdown(res):
         "|---|---:|",
         *[f"| {t['task']} | {t['seconds']:.2f} |" for t in res["tasks"]],
         "",
+        "As commands (each pays its start-up: imports, the kernels' cache; best of "
+        f"{res['repeats']}):",
+        "",
+        "| what | wall (s) |",
+        "|---|---:|",
+        f"| `granlog run fig2.toml` + `granlog run fig3.toml` (the same scenes) | "
+        f"{res['commands']['runs_s']:.2f} |",
+        f"| `granlog paper{q} --seeds 4` | {res['commands']['job_s']:.2f} |",
+        f"| ratio | {res['commands']['ratio']:.2f} (two start-ups on the side of the runs, "
+        "one on the job's: the goal is read on the in-process ratio above) |",
+        "",
     ])
 
 
@@ -148,16 +194,19 @@ def main(out_dir, quick=False):
             jobs.append(wall)
             stages.append(st)
             tasks.append(tk)
+        commands = _commands(setup, quick, tmp, repeats)
     scenes = (f"fig2 L = {setup.fig2.L}, t to {setup.fig2.t_max:g}; fig3 L = {setup.fig3.L}, "
               f"t to {max(setup.fig3_times):g}")
     res = {"machine": record(load_start),
            "quick": quick, "repeats": repeats, "scenes": scenes,
            "simulations_all_s": sims, "job_all_s": jobs,
            "simulations_s": min(sims), "job_s": min(jobs), "ratio": min(jobs) / min(sims),
-           "stages": stages[int(np.argmin(jobs))], "tasks": tasks[int(np.argmin(jobs))]}
+           "stages": stages[int(np.argmin(jobs))], "tasks": tasks[int(np.argmin(jobs))],
+           "commands": commands}
     write_results(out, "paper_job", res, _markdown(res), lambda png: _plot(res, png))
     res["summary"] = (f"granlog paper {res['job_s']:.1f} s = {res['ratio']:.2f} x its "
-                      f"simulations alone ({res['simulations_s']:.1f} s; goal <= {GOAL:g}); "
+                      f"simulations alone ({res['simulations_s']:.1f} s; goal <= {GOAL:g}; "
+                      f"as commands {commands['ratio']:.2f}); "
                       f"load {load_start[0]:.1f} -> {res['machine']['load_end'][0]:.1f}")
     return res
 
