@@ -45,8 +45,12 @@ def compare_table(res: xr.Dataset, *, crit: str = "aic") -> str:
     """Markdown tables of a comparison: one per window (relaxation) or profile time."""
     out = []
     other = "bic" if crit == "aic" else "aic"
+    used = [v for v in ("n_fits", f"delta_{crit}_median", f"delta_{crit}",
+                        f"delta_{other}_median", f"delta_{other}", "rms", "nparams",
+                        f"wins_{crit}", f"wins_{other}", "n_flagged") if v in res]
+    small = res[used]  # only what the table shows: every isel below is then cheap
     for label, sel in _groups(res):
-        r = res.isel(sel)
+        r = small.isel(sel)
         n = int(r["n_fits"].max())
         out.append(f"**{label}** ({n} fit{'s' if n != 1 else ''} per law)\n")
         out.append(f"| law | k | wins {crit.upper()} | wins {other.upper()} | median "
@@ -75,14 +79,15 @@ def parameter_table(res: xr.Dataset, *, window: int = -1) -> str:
 
     Uses ``endpoint`` (so flagged fits, marked with their count, show where they ended).
     """
-    r = res.isel(window=window) if "window" in res.dims else res
+    var = "endpoint" if "endpoint" in res else "value"
+    r = res[[var, "has_param", "n_flagged"]]  # what the table shows
+    r = r.isel(window=window) if "window" in res.dims else r
     if "time" in r.dims and "window" not in res.dims:
         r = r.isel(time=-1)
     head = (f"Parameters, {r['window_label'].values.item()}" if "window_label" in r.coords
             else "Parameters")
     lines = [f"{head} (median over seeds, [min, max]):\n", "| law | parameters | flagged |",
              "|---|---|---|"]
-    var = "endpoint" if "endpoint" in r else "value"
     seed_dims = [d for d in r[var].dims if d not in ("law", "param")]
     for j, law in enumerate(r["law"].values):
         parts = []
