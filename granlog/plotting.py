@@ -708,9 +708,9 @@ def plot_compare(res: xr.Dataset, ds: xr.Dataset, path: PathLike | None = None, 
     ends = r[var].transpose("law", *order, "param").values
     oks = r["success"].transpose("law", *order).values.astype(bool)
     funcs = [get_law(law).model().func for law in laws]
-    rms = res["rms"]
-    rms_w = (rms.transpose("window", "law", ...).values if "window" in rms.dims
-             else np.broadcast_to(rms.transpose("law", ...).values, (nw, *rms.shape)))
+    rms = res["rms"].transpose(*(["window"] if "window" in res["rms"].dims else []), "law", ...)
+    rms_w = rms.values if "window" in rms.dims else np.broadcast_to(rms.values,
+                                                                    (nw, *rms.shape))
     t_min, t_max = res["window_t_min"].values, res["window_t_max"].values
     titles = res["window_label"].values if "window_label" in res.coords else None
     for w in range(nw):
