@@ -274,6 +274,11 @@ def _draw_compare(cmp: tuple[xr.Dataset, str], ds: xr.Dataset, path: Path) -> No
     plot_compare(cmp[0], ds, path)
 
 
+def _together(*parts: Any) -> tuple[Any, ...]:
+    """The results of the job's tasks, as one (the graph's single output)."""
+    return parts
+
+
 def _draw(plot: Any, *args: Any, **kwargs: Any) -> None:
     """Draw one figure into its file (in whichever process runs the task)."""
     plot(*args, **kwargs)
@@ -465,8 +470,12 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     ]
     if workers > 1:
         preload()  # the forked workers start with matplotlib loaded
-    variants, (prof, psum), pvariants, (cmp2, cmp_section), *_ = _compute(
-        [variants_t, prof_t, pvariants_t, cmp_t, *drawn], workers)
+    # one output joining everything: dask's ordering then starts with the longest chain
+    # (the comparison's fits, its ranking, its figure) and fills in with the rest, instead
+    # of leaving that chain to run alone at the end
+    job = delayed(_together)(variants_t, prof_t, pvariants_t, cmp_t, *drawn,
+                             dask_key_name="paper job")
+    variants, (prof, psum), pvariants, (cmp2, cmp_section), *_ = _compute([job], workers)[0]
 
     say("report")
     knight, ksum = next(iter(variants.values()))
