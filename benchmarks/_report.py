@@ -1,9 +1,10 @@
 """What every benchmark writes, written once: the machine, the results, a ratio plot.
 
-The machine is shared, so each benchmark records the load average at its start and end
-(:func:`record`) and prints it with its results (:func:`describe`); :func:`write_results`
-writes its Markdown table, JSON and PNG; :func:`ratio_bars` draws wall times side by side
-with the ratio that the benchmark's goal is about.
+The machine is shared, so each benchmark records the load average at its start and end,
+and on Linux the CPU time stolen by the hypervisor in between (:func:`record`), and
+prints them with its results (:func:`describe`); :func:`write_results` writes its
+Markdown table, JSON and PNG; :func:`ratio_bars` draws wall times side by side with the
+ratio that the benchmark's goal is about.
 """
 
 from __future__ import annotations
@@ -16,21 +17,57 @@ from typing import Any
 
 from granlog.outputs import save_figure, write_text
 
-__all__ = ["load", "record", "describe", "write_results", "ratio_bars"]
+__all__ = ["Load", "load", "record", "describe", "write_results", "ratio_bars"]
 
 
-def load() -> tuple[float, float, float]:
+class Load(tuple):  # type: ignore[type-arg]
+    """The load average (1, 5, 15 min), with the machine's CPU counters of the moment.
+
+    ``cpu``: the first line of ``/proc/stat`` (user, nice, system, idle, iowait, irq,
+    softirq, steal, ...; clock ticks), None where the system does not tell.
+    """
+
+    cpu: list[int] | None = None
+
+
+def _cpu_counters() -> list[int] | None:
+    try:
+        with open("/proc/stat") as f:
+            head = f.readline().split()
+        return [int(v) for v in head[1:]] if head and head[0] == "cpu" else None
+    except (OSError, ValueError):
+        return None
+
+
+def load() -> Load:
     """The load average (1, 5, 15 min), or NaNs where the system does not tell."""
     try:
-        return os.getloadavg()
+        out = Load(os.getloadavg())
     except (AttributeError, OSError):  # not on every platform
         nan = float("nan")
-        return (nan, nan, nan)
+        out = Load((nan, nan, nan))
+    out.cpu = _cpu_counters()
+    return out
 
 
 def record(load_start: Sequence[float]) -> dict[str, Any]:
-    """``{"cores", "load_start", "load_end"}``: call at the end with the start's :func:`load`."""
-    return {"cores": os.cpu_count(), "load_start": list(load_start), "load_end": list(load())}
+    """``{"cores", "load_start", "load_end"}``: call at the end with the start's :func:`load`.
+
+    On Linux also ``steal``: the fraction of the machine's CPU time that the hypervisor
+    gave to other virtual machines between the two calls (a shared host's noise that
+    the load average does not show), and ``idle``, the fraction no process used.
+    """
+    end = load()
+    m: dict[str, Any] = {"cores": os.cpu_count(), "load_start": list(load_start),
+                         "load_end": list(end)}
+    start = getattr(load_start, "cpu", None)
+    if start and end.cpu and len(start) >= 8 and len(end.cpu) >= 8:
+        d = [b - a for a, b in zip(start[:8], end.cpu[:8], strict=True)]
+        total = sum(d)
+        if total > 0:
+            m["steal"] = d[7] / total
+            m["idle"] = (d[3] + d[4]) / total
+    return m
 
 
 def describe(m: dict[str, Any], note: str = "shared: wall times are noisy") -> str:
@@ -38,8 +75,10 @@ def describe(m: dict[str, Any], note: str = "shared: wall times are noisy") -> s
     def fmt(values: Sequence[float]) -> str:
         return ", ".join(f"{v:.2f}" for v in values)
 
+    steal = (f"; CPU time taken by the hypervisor for other machines during the run "
+             f"(steal): {100 * m['steal']:.0f} %" if "steal" in m else "")
     return (f"Machine: {m['cores']} cores; load average (1, 5, 15 min) at start "
-            f"{fmt(m['load_start'])}, at end {fmt(m['load_end'])} ({note}).")
+            f"{fmt(m['load_start'])}, at end {fmt(m['load_end'])}{steal} ({note}).")
 
 
 def write_results(out: Path, stem: str, res: dict[str, Any], markdown: str,

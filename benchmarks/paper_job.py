@@ -163,7 +163,7 @@ def _markdown(res):
         *[f"| {t['task']} | {t['seconds']:.2f} |" for t in res["tasks"]],
         "",
         "As commands (each pays its start-up: imports, the kernels' cache; best of "
-        f"{res['repeats']}):",
+        f"{len(res['commands']['job_all_s'])}):",
         "",
         "| what | wall (s) |",
         "|---|---:|",
@@ -184,7 +184,7 @@ def main(out_dir, quick=False):
     out.mkdir(parents=True, exist_ok=True)
     load_start = load()
     setup = paper_setup(quick=quick, seeds=4)
-    repeats = 2
+    repeats = 3
     sims, jobs, stages, tasks = [], [], [], []
     with tempfile.TemporaryDirectory(prefix="granlog-paper-") as tmp:
         _simulations(setup, tmp)  # warm: compiled kernels, imports
@@ -194,7 +194,7 @@ def main(out_dir, quick=False):
             jobs.append(wall)
             stages.append(st)
             tasks.append(tk)
-        commands = _commands(setup, quick, tmp, repeats)
+        commands = _commands(setup, quick, tmp, 2)
     scenes = (f"fig2 L = {setup.fig2.L}, t to {setup.fig2.t_max:g}; fig3 L = {setup.fig3.L}, "
               f"t to {max(setup.fig3_times):g}")
     res = {"machine": record(load_start),
@@ -207,7 +207,9 @@ def main(out_dir, quick=False):
     res["summary"] = (f"granlog paper {res['job_s']:.1f} s = {res['ratio']:.2f} x its "
                       f"simulations alone ({res['simulations_s']:.1f} s; goal <= {GOAL:g}; "
                       f"as commands {commands['ratio']:.2f}); "
-                      f"load {load_start[0]:.1f} -> {res['machine']['load_end'][0]:.1f}")
+                      f"load {load_start[0]:.1f} -> {res['machine']['load_end'][0]:.1f}"
+                      + (f", steal {100 * res['machine']['steal']:.0f} %"
+                         if "steal" in res["machine"] else ""))
     return res
 
 
