@@ -18,7 +18,7 @@ def test_steal_and_idle_are_fractions_of_the_cpu_time_between_the_two_calls(monk
     d = [300, 0, 100, 300, 10, 0, 10, 300]
     assert m["steal"] == pytest.approx(300 / sum(d))
     assert m["idle"] == pytest.approx(310 / sum(d))
-    assert "steal): 30 %" in _report.describe(m)
+    assert f"steal): {100 * 300 / sum(d):.0f} %" in _report.describe(m)
     assert len(m["load_start"]) == len(m["load_end"]) == 3
 
 
