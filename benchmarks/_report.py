@@ -17,7 +17,8 @@ from typing import Any
 
 from granlog.outputs import save_figure, write_text
 
-__all__ = ["Load", "load", "record", "describe", "write_results", "ratio_bars"]
+__all__ = ["Load", "load", "record", "conditions", "describe", "write_results",
+           "ratio_bars"]
 
 
 class Load(tuple):  # type: ignore[type-arg]
@@ -68,6 +69,13 @@ def record(load_start: Sequence[float]) -> dict[str, Any]:
             m["steal"] = d[7] / total
             m["idle"] = (d[3] + d[4]) / total
     return m
+
+
+def conditions(m: dict[str, Any]) -> str:
+    """``"load A -> B"`` (1-minute averages), with ``", steal C %"`` when recorded: the
+    machine's conditions for a benchmark's one-line summary."""
+    text = f"load {m['load_start'][0]:.1f} -> {m['load_end'][0]:.1f}"
+    return text + (f", steal {100 * m['steal']:.0f} %" if "steal" in m else "")
 
 
 def describe(m: dict[str, Any], note: str = "shared: wall times are noisy") -> str:

@@ -26,7 +26,7 @@ import numpy as np
 
 from granlog.outputs import save_figure
 
-from ._report import load, record, write_results
+from ._report import conditions, load, record, write_results
 
 __all__ = ["main", "setting", "GOAL_SECONDS"]
 
@@ -148,8 +148,8 @@ def main(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
                   lambda png: _plot(cal, png), default=str)
     res["summary"] = (f"calibrate gamma, D ({n} points, L = {L}, ode): {wall:.1f} s (goal < "
                       f"{GOAL_SECONDS:g} s), {res['evaluations']} evaluations, "
-                      f"{res['seconds_per_evaluation']:.3f} s each; load "
-                      f"{load_start[0]:.1f} -> {res['machine']['load_end'][0]:.1f}")
+                      f"{res['seconds_per_evaluation']:.3f} s each; "
+                      + conditions(res["machine"]))
     return res
 
 

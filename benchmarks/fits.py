@@ -37,7 +37,7 @@ import numpy as np
 from granlog.cf import global_attrs
 from granlog.outputs import save_figure
 
-from ._report import describe, load, record, write_results
+from ._report import conditions, describe, load, record, write_results
 
 __all__ = ["main", "synthetic_archive"]
 
@@ -343,7 +343,7 @@ def main(out_dir, quick=False):
                       f"(goal <= 6; projection=False: {costs['compare_plain_ms_per_fit']:.0f} ms); "
                       f"fit_knight of {procs['seeds']} seeds: speed-up "
                       f"{procs['speedup']:.2f} on 2 worker processes (goal >= 1.8); "
-                      f"load {load_start[0]:.1f} -> {res['machine']['load_end'][0]:.1f}")
+                      + conditions(res["machine"]))
     return res
 
 

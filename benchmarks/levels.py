@@ -32,7 +32,7 @@ import numpy as np
 
 from granlog.outputs import save_figure
 
-from ._report import describe, load, record, write_results
+from ._report import conditions, describe, load, record, write_results
 
 __all__ = ["main", "SIZES"]
 
@@ -264,8 +264,7 @@ def main(out_dir, quick=False):
            "levels": levels, "hybrid": hybrid, "quick": quick, "goal": goal}
     write_results(out, "levels", res, _markdown(res), lambda png: _plot(res, png))
     res["summary"] = (f"hybrid to t = {hybrid['t_max']:g}: goal (<= 1e-6 at the end, >= 10x "
-                      f"faster than the map) {goal}; load {load_start[0]:.1f} -> "
-                      f"{res['machine']['load_end'][0]:.1f}")
+                      f"faster than the map) {goal}; " + conditions(res["machine"]))
     return res
 
 

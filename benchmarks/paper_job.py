@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._report import describe, load, ratio_bars, record, write_results
+from ._report import conditions, describe, load, ratio_bars, record, write_results
 
 __all__ = ["main", "GOAL"]
 
@@ -207,9 +207,7 @@ def main(out_dir, quick=False):
     res["summary"] = (f"granlog paper {res['job_s']:.1f} s = {res['ratio']:.2f} x its "
                       f"simulations alone ({res['simulations_s']:.1f} s; goal <= {GOAL:g}; "
                       f"as commands {commands['ratio']:.2f}); "
-                      f"load {load_start[0]:.1f} -> {res['machine']['load_end'][0]:.1f}"
-                      + (f", steal {100 * res['machine']['steal']:.0f} %"
-                         if "steal" in res["machine"] else ""))
+                      + conditions(res["machine"]))
     return res
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._report import describe, load, ratio_bars, record, write_results
+from ._report import conditions, describe, load, ratio_bars, record, write_results
 
 __all__ = ["main", "GOAL"]
 
@@ -141,8 +141,7 @@ def main(out_dir, quick=False):
     write_results(out, "small_sweep", res, _markdown(res), lambda png: _plot(res, png))
     res["summary"] = (f"3-member sweep in-process {res['sweep_s']:.2f} s = {res['ratio']:.2f} "
                       f"x its plain runs (goal <= {GOAL:g}; CPU {res['ratio_cpu']:.2f} x); "
-                      f"bitwise {same}; load "
-                      f"{load_start[0]:.1f} -> {res['machine']['load_end'][0]:.1f}")
+                      f"bitwise {same}; " + conditions(res["machine"]))
     return res
 
 

@@ -27,3 +27,10 @@ def test_without_counters_the_record_has_no_steal(monkeypatch):
     m = _report.record(_report.load())
     assert "steal" not in m and "steal" not in _report.describe(m)
     assert m["cores"] >= 1
+
+
+def test_conditions_name_the_load_and_the_steal_when_recorded():
+    m = {"load_start": [0.7, 1.0, 1.2], "load_end": [1.4, 1.1, 1.2], "steal": 0.144}
+    assert _report.conditions(m) == "load 0.7 -> 1.4, steal 14 %"
+    del m["steal"]
+    assert _report.conditions(m) == "load 0.7 -> 1.4"
