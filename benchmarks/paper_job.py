@@ -101,9 +101,13 @@ def _granlog(*args):
     cmd = [str(script), *args, "--no-progress"]
     env = {**os.environ, "GRANLOG_DEBUG": "1"}
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                   env=env)
-    return time.perf_counter() - t0
+    done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
+                          text=True)
+    wall = time.perf_counter() - t0
+    if done.returncode:
+        raise RuntimeError(f"{' '.join(cmd)} exited {done.returncode}:\n"
+                           + done.stderr[-2000:])
+    return wall
 
 
 def _commands(setup, quick, tmp, repeats):

@@ -165,3 +165,25 @@ def test_docs_pages_exist():
     for page in ("fitting.md", "paper.md"):
         text = (root / page).read_text()
         assert "granlog paper" in text or "fit_knight" in text
+
+
+def test_profile_variants_reuse_known_fits_and_refuse_other_ones(small_run):
+    from granlog.errors import SceneError
+    from granlog.studies.paper import profile_variants
+
+    ds = granlog.open_archive(small_run).load()
+    times = [float(ds["time"].values[-1])]
+    made = granlog.fit_profile(ds, times=times, z_min=2)
+    fresh = profile_variants(ds, times, z_mins=(2, 3))
+    reused = profile_variants(ds, times, z_mins=(2, 3), known={2: made})
+    assert reused[2][0] is made  # not fitted again
+    for z0 in (2, 3):  # the same fits and summaries as fitting everything
+        for a, b in zip(fresh[z0], reused[z0], strict=True):
+            xr.testing.assert_identical(a, b)
+    with pytest.raises(SceneError, match="z_min = 5"):
+        profile_variants(ds, times, z_mins=(2, 3), known={5: made})
+    with pytest.raises(SceneError, match=r"known\[3\]"):
+        profile_variants(ds, times, z_mins=(2, 3), known={3: made})  # made with z_min = 2
+    other = granlog.fit_profile(ds, times=[float(ds["time"].values[-2])], z_min=2)
+    with pytest.raises(SceneError, match="times"):
+        profile_variants(ds, times, z_mins=(2,), known={2: other})

@@ -42,6 +42,7 @@ from dask import delayed
 
 from .._version import __version__
 from ..api import run
+from ..errors import SceneError
 from ..archive import to_netcdf
 from ..fit.compare import compare_tasks
 from ..fit.compare_report import compare_report_section
@@ -205,9 +206,20 @@ def profile_variants(ds: xr.Dataset, times: tuple[float, ...] | list[float],
     dict
         ``z_min -> (fits, summary)``.
     """
+    known = dict(known or {})
+    for z0, fits in known.items():
+        if z0 not in z_mins:
+            raise SceneError(f"known: fits for z_min = {z0!r}, which is not one of z_mins = "
+                             f"{tuple(z_mins)}")
+        made = (fits.attrs.get("z_min") if isinstance(fits, xr.Dataset) else None,
+                list(fits["time"].values) if isinstance(fits, xr.Dataset) else None)
+        if made != (z0, [float(t) for t in times]):
+            raise SceneError(f"known[{z0!r}]: not fit_profile(ds, times={list(times)}, "
+                             f"z_min={z0}) (z_min {made[0]!r}, times {made[1]!r}); pass "
+                             "the fits made with those arguments")
     out = {}
     for z0 in z_mins:
-        fits = (known or {}).get(z0)
+        fits = known.get(z0)
         if fits is None:
             fits = fit_profile(ds, times=list(times), z_min=z0)
         out[z0] = (fits, ensemble_summary(fits))
