@@ -42,8 +42,8 @@ from dask import delayed
 
 from .._version import __version__
 from ..api import run
-from ..errors import SceneError
 from ..archive import to_netcdf
+from ..errors import SceneError
 from ..fit.compare import compare_tasks
 from ..fit.compare_report import compare_report_section
 from ..fit.knight import fit_knight
