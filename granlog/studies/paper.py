@@ -207,12 +207,12 @@ def profile_variants(ds: xr.Dataset, times: tuple[float, ...] | list[float],
         ``z_min -> (fits, summary)``.
     """
     known = dict(known or {})
-    for z0, fits in known.items():
+    for z0, given in known.items():
         if z0 not in z_mins:
             raise SceneError(f"known: fits for z_min = {z0!r}, which is not one of z_mins = "
                              f"{tuple(z_mins)}")
-        made = (fits.attrs.get("z_min") if isinstance(fits, xr.Dataset) else None,
-                list(fits["time"].values) if isinstance(fits, xr.Dataset) else None)
+        made = (given.attrs.get("z_min") if isinstance(given, xr.Dataset) else None,
+                list(given["time"].values) if isinstance(given, xr.Dataset) else None)
         if made != (z0, [float(t) for t in times]):
             raise SceneError(f"known[{z0!r}]: not fit_profile(ds, times={list(times)}, "
                              f"z_min={z0}) (z_min {made[0]!r}, times {made[1]!r}); pass "
