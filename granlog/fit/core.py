@@ -740,27 +740,23 @@ def fit_along(y: xr.DataArray, model: Any, *, dim: str, x: xr.DataArray | None =
     value, stderr, init, correl, stats, texts, ends = out
     # one Dataset from Variables on the outputs' shared coordinates (building it from
     # twenty DataArrays aligns and merges their coordinates twenty times)
-    st, tx = stats.variable, texts.variable
-
-    def column(v: xr.Variable, k: int) -> xr.Variable:
-        return v[..., k].copy(deep=False)
-
+    st, tx = stats.variable, texts.variable  # indexing them gives new Variables
     data: dict[str, xr.Variable] = {"value": value.variable, "stderr": stderr.variable,
                                     "init_value": init.variable, "correl": correl.variable}
     for k, name in enumerate(STATS):
-        data[name] = column(st, k)
+        data[name] = st[..., k]
     for name in ("ndata", "nfev"):
         data[name] = data[name].fillna(0).astype(np.int64)
     for name in ("success", "identified"):
         data[name] = data[name] == 1.0
-    data["message"] = column(tx, 0)
-    data["report"] = column(tx, 1)
+    data["message"] = tx[..., 0]
+    data["report"] = tx[..., 1]
     if endpoint:
         data["endpoint"] = ends.variable
     coords: dict[Any, Any] = {c: value.coords[c].variable for c in value.coords}
     coords["param"] = xr.Variable("param", names, {"long_name": COORD_META["param"][0]})
     coords["param2"] = xr.Variable("param2", names, {"long_name": COORD_META["param2"][0]})
-    ds = xr.Dataset({k: v.copy(deep=False) for k, v in data.items()}, coords=coords)
+    ds = xr.Dataset(data, coords=coords)
     for name, (long_name, units) in _META.items():
         if name not in ds:
             continue
