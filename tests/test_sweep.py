@@ -333,6 +333,25 @@ def test_task_failure_on_worker_processes_keeps_class_and_attributes():
     _same_failure(info.value, ref)
 
 
+@pytest.mark.distributed
+@requires_distributed
+def test_stored_tasks_open_no_client_on_the_workers(tmp_path):
+    # a worker writing its part to the task store must not connect a client of its own
+    # to the scheduler (xarray's write asks Dask for a scheduler): such clients were left
+    # open when an interrupted run stopped the cluster, and printed tracebacks at exit
+    from distributed import Client, LocalCluster
+
+    s = Scene(**SMALL, sweep={"gamma": [0.8, 1.5]})
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        rep = sweep_to_archive(s, tmp_path / "a.nc", client=client, progress=False)
+        opened = client.run(lambda dask_worker: dask_worker._client is not None)
+    assert rep.ok
+    assert list(opened.values()) == [False]
+    _same(granlog.open_archive(tmp_path / "a.nc"),
+          run_sweep(s, scheduler="synchronous", progress=False))
+
+
 # ----------------------------------------------------------------------------- workers
 def test_workers_refused_before_any_work(tmp_path, capsys):
     from granlog.cli import main

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import dask
 import xarray as xr
 
 from ..archive import NETCDF_LOCK, to_netcdf
@@ -160,7 +161,10 @@ def run_task(task: Task, store: str | os.PathLike[str] | None = None,
         part.attrs.update({STATUS_ATTR: status, REASON_ATTR: reason, SECONDS_ATTR: seconds})
         if error:
             part.attrs.update({ERROR_ATTR: error, DETAILS_ATTR: json.dumps(details)})
-        with NETCDF_LOCK:
+        # in memory already: the synchronous scheduler, or xarray's write asks Dask for
+        # one, and on a distributed worker that connects a client of its own to the
+        # scheduler (a connection per worker, left open when the cluster is stopped)
+        with NETCDF_LOCK, dask.config.set(scheduler="synchronous"):
             to_netcdf(part, Path(store) / f"{task.name}.nc", complevel=1)
         rec.stored = True
     return rec
@@ -249,6 +253,9 @@ def _sigint_ignored() -> Iterator[None]:
     A LocalCluster's nanny and worker processes share the terminal's process group, so
     Ctrl-C would reach each of them and every one would print its traceback; started
     with SIGINT ignored they inherit that, and the driver stops them cleanly instead.
+    The disposition is the process's, so a Ctrl-C pressed during the second or so the
+    cluster takes to start is dropped (blocking it in this thread would not keep it:
+    NumPy's and SciPy's BLAS threads take it and drop it); press it again.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -330,18 +337,23 @@ def dask_client(client: Any = None, scheduler: str | None = None,
     except ValueError:
         pass
     n = workers or default_workers()
-    with _sigint_ignored():
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.CRITICAL)
-        c = Client(cluster, set_as_default=False)
+    cluster: Any = None
+    local: Any = None
     try:
-        yield c
+        with _sigint_ignored():
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
+            local = Client(cluster, set_as_default=False)
+        yield local
     finally:
         # workers busy at the end (or interrupted) make the nanny warn while it stops
-        # them; the sweep's results are safe by then
+        # them; the sweep's results are safe by then (a cluster whose client failed to
+        # connect is closed too)
         with _quiet_distributed():
-            c.close()
-            cluster.close()
+            if local is not None:
+                local.close()
+            if cluster is not None:
+                cluster.close()
 
 
 # ---------------------------------------------------------------------- execution
@@ -419,7 +431,6 @@ def _execute_distributed(tasks: Sequence[Task], client: Any,
 
 def _execute_local(tasks: Sequence[Task], scheduler: str, store: str | None, bar: Bar | None,
                    workers: int | None) -> Iterator[Outcome]:
-    import dask
     from dask.callbacks import Callback
 
     if not tasks:
