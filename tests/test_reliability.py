@@ -281,7 +281,9 @@ def test_a_stationary_column_stops_the_gap_search_early():
     assert time.perf_counter() - t0 < 30  # not 1e12 steps
 
 
-def _interrupt(cmd, tmp_path, after):
+def _interrupt(cmd, tmp_path, after, until=None):
+    """Ctrl-C the command's process group ``after`` seconds after it started (after
+    ``until()`` came true, when given: polled for up to a minute)."""
     import os
     import signal
     import subprocess
@@ -291,6 +293,9 @@ def _interrupt(cmd, tmp_path, after):
     p = subprocess.Popen([sys.executable, "-m", "granlog.cli", *cmd], cwd=tmp_path,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True)
+    t_end = time.perf_counter() + 60
+    while until is not None and not until() and time.perf_counter() < t_end:
+        time.sleep(0.05)
     time.sleep(after)
     t0 = time.perf_counter()
     os.killpg(p.pid, signal.SIGINT)
@@ -323,8 +328,11 @@ def test_ctrl_c_on_a_local_cluster_is_one_line(tmp_path):
     scene = tmp_path / "sweep.toml"
     scene.write_text("L = 256\nseeds = 8\nt_max = 1000000.0\nn_times = 10\n"
                      "[sweep]\ngamma = [0.8, 1.0, 1.2, 1.4]\n")
+    # once the cluster is up and its first task is stored (a Ctrl-C while the cluster
+    # starts is dropped, see docs/reliability.md)
     rc, err, waited = _interrupt(["run", str(scene), "-o", "out.nc", "--scheduler", "local",
-                                  "--no-progress"], tmp_path, after=8.0)
+                                  "--no-progress"], tmp_path, after=0.5,
+                                 until=lambda: any((tmp_path / "out.nc.parts").glob("*.nc")))
     assert rc == 130, err
     assert err.strip() == "granlog run: interrupted", err
     assert not (tmp_path / "out.nc").exists()
