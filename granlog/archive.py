@@ -12,6 +12,7 @@ import importlib.util
 import os
 import threading
 from collections.abc import Hashable, Iterable
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -86,8 +87,19 @@ def to_netcdf(ds: xr.Dataset, path: str | os.PathLike[str], *, complevel: int = 
     filed, cf_enc = cf.encode(ds)
     encoding = _encoding(filed, complevel, cf_enc)
 
+    # in memory: nothing to compute, so Dask's synchronous scheduler. Otherwise xarray
+    # asks Dask for one, and on a distributed worker (a sweep task storing its part)
+    # that connects a client of the worker's own to the scheduler, left open when an
+    # interrupted run stops the cluster
+    in_memory = all(v.chunks is None for v in filed.variables.values())
+
     def write(tmp: Path) -> None:
-        with NETCDF_LOCK:
+        # dask loaded here, not with the module: reading archives does not need it, and
+        # xarray loads it at every write anyway
+        import dask
+
+        with NETCDF_LOCK, (dask.config.set(scheduler="synchronous") if in_memory
+                           else nullcontext()):
             filed.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
 
     return atomic_write(path, write, inputs=inputs, what="archive")

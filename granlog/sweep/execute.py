@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import dask
 import xarray as xr
 
 from ..archive import NETCDF_LOCK, to_netcdf
@@ -161,10 +160,7 @@ def run_task(task: Task, store: str | os.PathLike[str] | None = None,
         part.attrs.update({STATUS_ATTR: status, REASON_ATTR: reason, SECONDS_ATTR: seconds})
         if error:
             part.attrs.update({ERROR_ATTR: error, DETAILS_ATTR: json.dumps(details)})
-        # in memory already: the synchronous scheduler, or xarray's write asks Dask for
-        # one, and on a distributed worker that connects a client of its own to the
-        # scheduler (a connection per worker, left open when the cluster is stopped)
-        with NETCDF_LOCK, dask.config.set(scheduler="synchronous"):
+        with NETCDF_LOCK:  # to_netcdf writes in-memory data without asking for a client
             to_netcdf(part, Path(store) / f"{task.name}.nc", complevel=1)
         rec.stored = True
     return rec
@@ -431,6 +427,7 @@ def _execute_distributed(tasks: Sequence[Task], client: Any,
 
 def _execute_local(tasks: Sequence[Task], scheduler: str, store: str | None, bar: Bar | None,
                    workers: int | None) -> Iterator[Outcome]:
+    import dask
     from dask.callbacks import Callback
 
     if not tasks:
