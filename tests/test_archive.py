@@ -166,7 +166,13 @@ def test_zarr_of_a_0_1_archive_and_not_a_store(tmp_path):
     with xr.open_dataset(old, engine="netcdf4") as raw:
         raw.load().to_zarr(tmp_path / "old.zarr", mode="w")
     ds = open_archive(tmp_path / "old.zarr", kind="run")
-    xr.testing.assert_identical(ds, open_archive(old))
+    nc = open_archive(old)
+    # identical, but for the time stamp of the history line each open adds (the upgrade
+    # from 0.1), which may fall in different seconds
+    def unstamped(h):
+        return [line.split(" ", 1)[1] for line in h.splitlines()]
+    assert unstamped(ds.attrs["history"]) == unstamped(nc.attrs["history"])
+    xr.testing.assert_identical(ds.assign_attrs(history=""), nc.assign_attrs(history=""))
     (tmp_path / "plain").mkdir()
     with pytest.raises(ArchiveError, match="is a folder, not a NetCDF file or a Zarr store"):
         open_archive(tmp_path / "plain")

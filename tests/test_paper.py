@@ -13,6 +13,7 @@ import xarray as xr
 import granlog
 from granlog.cli import main
 from granlog.fit.models import knight
+from granlog.studies.paper import reproduce_paper
 
 PAPER_FIG2 = {"rho_inf": 0.989749, "delta_rho_inf": 0.150325, "G": 0.230741, "tau": 806.443}
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -177,9 +178,10 @@ def test_profile_variants_reuse_known_fits_and_refuse_other_ones(small_run):
     fresh = profile_variants(ds, times, z_mins=(2, 3))
     reused = profile_variants(ds, times, z_mins=(2, 3), known={2: made})
     assert reused[2][0] is made  # not fitted again
-    for z0 in (2, 3):  # the same fits and summaries as fitting everything
+    for z0 in (2, 3):  # the same fits and summaries as fitting everything (but the
+        # history's time stamp: the two may be made in different seconds)
         for a, b in zip(fresh[z0], reused[z0], strict=True):
-            xr.testing.assert_identical(a, b)
+            xr.testing.assert_identical(_without_provenance(a), _without_provenance(b))
     with pytest.raises(SceneError, match="z_min = 5"):
         profile_variants(ds, times, z_mins=(2, 3), known={5: made})
     with pytest.raises(SceneError, match=r"known\[3\]"):
@@ -187,3 +189,52 @@ def test_profile_variants_reuse_known_fits_and_refuse_other_ones(small_run):
     other = granlog.fit_profile(ds, times=[float(ds["time"].values[-2])], z_min=2)
     with pytest.raises(SceneError, match="times"):
         profile_variants(ds, times, z_mins=(2,), known={2: other})
+
+
+def _without_provenance(ds):
+    """An archive without what names its folder or the moment it was made (its run's
+    path and the history lines, which carry a time stamp)."""
+    drop = ("source_path", "history", "source_history")
+    return ds.drop_attrs(deep=False).assign_attrs({k: v for k, v in ds.attrs.items()
+                                                    if k not in drop})
+
+
+def test_paper_job_is_the_same_on_one_process_and_on_two(tmp_path):
+    """``--workers 1`` runs the graph of fits and figures in this process, one task after
+    the other; on 2 processes every archive, table and figure comes out the same."""
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert main(["paper", "--quick", "--seeds", "2", "--workers", "1", "-o", str(one),
+                 "--no-progress"]) == 0
+    reproduce_paper(two, quick=True, seeds=2, progress=False, workers=2)
+    names = sorted(p.name for p in one.iterdir())
+    assert names == sorted(p.name for p in two.iterdir())
+    for name in names:
+        a, b = one / name, two / name
+        if name.endswith(".nc"):
+            xr.testing.assert_identical(_without_provenance(granlog.open_archive(a)),
+                                        _without_provenance(granlog.open_archive(b)))
+        elif name.endswith((".md", ".txt")):  # but the lines naming the job's time,
+            # its folder and the runs' time stamps
+            def lines(path):
+                return [x for x in path.read_text().splitlines()
+                        if not x.startswith(("Made by", "run: ", "run history: "))]
+            assert lines(a) == lines(b), name
+        else:  # the figures
+            assert a.read_bytes() == b.read_bytes(), name
+
+
+@pytest.mark.parametrize("workers", [0, -1, True, 1.5, "2"])
+def test_paper_job_refuses_bad_workers_before_any_work(tmp_path, workers):
+    from granlog.errors import SceneError
+
+    out = tmp_path / "never"
+    with pytest.raises(SceneError, match=r"workers = .*need an integer >= 1"):
+        reproduce_paper(out, quick=True, workers=workers)
+    assert not out.exists()
+
+
+def test_paper_cli_refuses_bad_workers(tmp_path, capsys):
+    assert main(["paper", "--quick", "--workers", "0", "-o", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--workers 0: need at least 1" in err[0]
+    assert not (tmp_path / "x").exists()

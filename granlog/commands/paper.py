@@ -18,6 +18,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true",
                    help="small lattice and short runs (seconds; the pipeline, not the "
                         "paper's numbers)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes for the fits and figures (default: the cores, at most "
+                        "2; 1: in this process)")
     p.add_argument("--no-progress", action="store_true", help="hide progress output")
 
 
@@ -27,8 +30,10 @@ def main(args: argparse.Namespace) -> int:
 
     if args.seeds < 1:
         raise SceneError(f"--seeds {args.seeds}: need at least 1")
+    if args.workers is not None and args.workers < 1:
+        raise SceneError(f"--workers {args.workers}: need at least 1")
     res = reproduce_paper(args.output, quick=args.quick, seeds=args.seeds,
-                          progress=not args.no_progress)
+                          progress=not args.no_progress, workers=args.workers)
     ks = res["knight_summary"]
     print(f"granlog paper: {res['seconds']:.0f} s; Eq. (1), mean over "
           f"{int(ks['n_fits'])} seeds:")

@@ -226,8 +226,15 @@ def profile_variants(ds: xr.Dataset, times: tuple[float, ...] | list[float],
     return out
 
 
-def _workers() -> int:
-    """Processes for the fits and figures: the cores this process may use (at most 2)."""
+def _workers(workers: int | None = None) -> int:
+    """Processes for the fits and figures: ``workers``, or the cores this process may use
+    (at most 2) when None."""
+    if workers is not None:
+        if isinstance(workers, bool) or not isinstance(workers, int | np.integer) \
+                or workers < 1:
+            raise SceneError(f"workers = {workers!r}: need an integer >= 1 (processes for "
+                             "the fits and figures), or None for the cores, at most 2")
+        return int(workers)
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
@@ -395,7 +402,8 @@ def _fig3_table(fits: xr.Dataset, summary: xr.Dataset,
 
 
 def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
-                    progress: bool | None = True) -> dict[str, Any]:
+                    progress: bool | None = True, workers: int | None = None
+                    ) -> dict[str, Any]:
     """Reproduce Figs. 1-3 of the paper: simulate, archive, fit, compare, plot, report.
 
     Parameters
@@ -413,6 +421,10 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
     progress : bool, optional
         Progress bars for the runs and one status line per stage on stderr
         (:mod:`granlog.progress`; None: when stderr is a terminal).
+    workers : int, optional
+        Processes for the fits and figures after the simulations (dask's processes
+        scheduler; 1: all in this process, one task after the other). Default: the cores
+        this process may use, at most 2. The results do not depend on it.
 
     Returns
     -------
@@ -422,10 +434,10 @@ def reproduce_paper(out_dir: str | Path, *, quick: bool = False, seeds: int = 4,
         ``profile_variants``), and ``seconds``.
     """
     t0 = _time.perf_counter()
+    workers = _workers(workers)
     out = Path(out_dir)
     out = check_folder(out)
     setup = paper_setup(quick=quick, seeds=seeds)
-    workers = _workers()
 
     def say(msg: str) -> None:
         status(f"[granlog paper {_time.perf_counter() - t0:6.1f} s] {msg}", progress)
