@@ -13,6 +13,12 @@ alternated so that both see the same load, best of the repeats:
 The job's stages come from its status lines; the seconds of each task of its graph of
 fits and figures (run on 2 processes after the simulations) from dask's Profiler.
 
+What the goal asks of that graph is read on one more job, run with ``workers=1`` (the
+same graph, one task after the other in this process): the CPU seconds of each task and
+of the whole graph. Half of that is the least the graph can take on 2 processes, so
+``floor`` = (fastest job - its graph stage + graph CPU / 2) / simulations is the least
+ratio two processes could give for the job's present work.
+
 The same comparison as commands, as a user types them (``granlog paper -o DIR`` against
 ``granlog run fig2.toml -o ...`` and ``granlog run fig3.toml -o ...`` of the same two
 scenes, written to TOML), is timed too: each command pays its own start-up (imports,
@@ -76,23 +82,57 @@ def _tasks(results):
     return rows
 
 
-def _job(quick, out):
+def _cpu_per_task():
+    """A dask callback summing the CPU seconds of each task (the synchronous scheduler:
+    the tasks run in this process), the comparison's fits as one group."""
+    from dask.callbacks import Callback
+
+    class CPU(Callback):
+        def __init__(self):
+            super().__init__()
+            self.start, self.seconds = {}, {}
+
+        def _pretask(self, key, dsk, state):
+            self.start[key] = time.process_time()
+
+        def _posttask(self, key, result, dsk, state, id):
+            k = str(key)
+            k = "compare_laws fits (24 (law, window) groups)" if k.startswith(
+                "compare fit: ") else k
+            self.seconds[k] = (self.seconds.get(k, 0.0) + time.process_time()
+                               - self.start.pop(key))
+
+    return CPU()
+
+
+def _job(quick, out, workers=None):
     """Wall time of the job, its stages (from its status lines) and the seconds of each
-    task of its graph of fits and figures (dask's Profiler)."""
+    task of its graph of fits and figures (dask's Profiler; with ``workers=1``: the CPU
+    seconds of each task)."""
     from dask.diagnostics import Profiler
 
     from granlog.studies.paper import reproduce_paper
 
     err = io.StringIO()
+    cpu = _cpu_per_task() if workers == 1 else contextlib.nullcontext()
     t0 = time.perf_counter()
-    with contextlib.redirect_stderr(err), Profiler() as prof:  # status lines: stage times
-        reproduce_paper(out, quick=quick, seeds=4, progress=True)
+    with contextlib.redirect_stderr(err), Profiler() as prof, cpu:  # status lines: stages
+        reproduce_paper(out, quick=quick, seeds=4, progress=True, workers=workers)
     wall = time.perf_counter() - t0
     marks = [(float(m.group(1)), m.group(2)) for m in map(_STAGE.match, err.getvalue()
                                                           .splitlines()) if m]
     stages = [{"stage": what.split(":")[0], "seconds": nxt - t}
               for (t, what), (nxt, _) in zip(marks, marks[1:], strict=False)]
+    if workers == 1:
+        rows = [{"task": k, "seconds": v} for k, v in cpu.seconds.items()]
+        rows.append({"task": "all tasks", "seconds": sum(cpu.seconds.values())})
+        return wall, stages, rows
     return wall, stages, _tasks(prof.results)
+
+
+def _graph_stage(stages):
+    """Wall seconds of the job's stage of fits and figures."""
+    return sum(st["seconds"] for st in stages if st["stage"].startswith("fitting"))
 
 
 def _granlog(*args):
@@ -166,6 +206,20 @@ def _markdown(res):
         "|---|---:|",
         *[f"| {t['task']} | {t['seconds']:.2f} |" for t in res["tasks"]],
         "",
+        "The same graph run serially (`reproduce_paper(workers=1)`, CPU seconds per "
+        f"task; least of {len(res['serial']['graph_cpu_all_s'])} jobs: "
+        + ", ".join(f"{x:.2f}" for x in res["serial"]["graph_cpu_all_s"]) + " s):",
+        "",
+        "| task | CPU (s) |",
+        "|---|---:|",
+        *[f"| {t['task']} | {t['seconds']:.3f} |" for t in res["serial"]["tasks"]],
+        "",
+        f"On 2 processes that graph takes at least {res['serial']['graph_cpu_s'] / 2:.2f} s "
+        f"(half its CPU; it took {res['serial']['graph_stage_s']:.2f} s in the fastest "
+        f"job), where the goal leaves {res['serial']['allowed_graph_s']:.2f} s: the least "
+        f"ratio two processes could give for this work is **{res['serial']['floor']:.2f}** "
+        f"(floor; goal <= {GOAL:g}).",
+        "",
         "As commands (each pays its start-up: imports, the kernels' cache; best of "
         f"{len(res['commands']['job_all_s'])}):",
         "",
@@ -198,6 +252,7 @@ def main(out_dir, quick=False):
             jobs.append(wall)
             stages.append(st)
             tasks.append(tk)
+        serial = [_job(quick, Path(tmp) / f"serial{k}", workers=1) for k in range(2)]
         commands = _commands(setup, quick, tmp, 2)
     scenes = (f"fig2 L = {setup.fig2.L}, t to {setup.fig2.t_max:g}; fig3 L = {setup.fig3.L}, "
               f"t to {max(setup.fig3_times):g}")
@@ -207,10 +262,21 @@ def main(out_dir, quick=False):
            "simulations_s": min(sims), "job_s": min(jobs), "ratio": min(jobs) / min(sims),
            "stages": stages[int(np.argmin(jobs))], "tasks": tasks[int(np.argmin(jobs))],
            "commands": commands}
+    best = min(serial, key=lambda r: r[2][-1]["seconds"])  # least graph CPU of the two
+    graph_cpu = best[2][-1]["seconds"]
+    fastest = int(np.argmin(jobs))
+    res["serial"] = {
+        "tasks": best[2], "graph_cpu_s": graph_cpu,
+        "graph_cpu_all_s": [r[2][-1]["seconds"] for r in serial],
+        "graph_stage_s": _graph_stage(stages[fastest]),
+        "floor": (min(jobs) - _graph_stage(stages[fastest]) + graph_cpu / 2) / min(sims),
+        "allowed_graph_s": GOAL * min(sims) - (min(jobs) - _graph_stage(stages[fastest])),
+    }
     write_results(out, "paper_job", res, _markdown(res), lambda png: _plot(res, png))
     res["summary"] = (f"granlog paper {res['job_s']:.1f} s = {res['ratio']:.2f} x its "
                       f"simulations alone ({res['simulations_s']:.1f} s; goal <= {GOAL:g}; "
-                      f"as commands {commands['ratio']:.2f}); "
+                      f"as commands {commands['ratio']:.2f}; floor on 2 processes "
+                      f"{res['serial']['floor']:.2f}); "
                       + conditions(res["machine"]))
     return res
 

@@ -33,5 +33,16 @@ def test_paper_benchmark_quick_writes_its_files(tmp_path):
     assert cmd["ratio"] == pytest.approx(cmd["job_s"] / cmd["runs_s"])
     back = json.loads((tmp_path / "paper_job.json").read_text())
     assert back["commands"]["runs_s"] == pytest.approx(cmd["runs_s"])
+    ser = res["serial"]  # the same graph on one process: CPU per task, and the floor
+    rows = {t["task"]: t["seconds"] for t in ser["tasks"]}
+    assert {"compare ranking", "compare figure", "figure 1"} <= set(rows)
+    assert rows["all tasks"] == pytest.approx(sum(v for k, v in rows.items()
+                                                  if k != "all tasks"))
+    assert ser["graph_cpu_s"] == rows["all tasks"] == min(ser["graph_cpu_all_s"]) > 0
+    fastest = res["stages"]
+    outside = res["job_s"] - sum(st["seconds"] for st in fastest
+                                 if st["stage"].startswith("fitting"))
+    assert ser["floor"] == pytest.approx((outside + ser["graph_cpu_s"] / 2)
+                                         / res["simulations_s"])
     md = (tmp_path / "paper_job.md").read_text()
-    assert "As commands" in md and "| ratio |" in md
+    assert "As commands" in md and "| ratio |" in md and "floor" in md
