@@ -2,8 +2,9 @@
 
 granlog is built in layers that import only downward::
 
-    base (errors, version, checks, progress) -> model (mobility, observables, initial)
-    -> scene (fields, grid, scene) -> kernels -> solvers -> data (dataset, archive)
+    base (errors, version, checks, progress, outputs, processes)
+    -> model (mobility, observables, initial) -> scene (fields, grid, scene)
+    -> kernels -> solvers -> data (dataset, archive)
     -> engine -> fit -> sweep -> api (granlog.api, granlog.calibration, the package root)
     -> top (cli, commands, studies, plotting)
 
@@ -29,7 +30,7 @@ __all__ = ["LAYERS", "module_graph", "check_layers", "main"]
 #: Layers from the bottom; each entry lists module prefixes (a package covers its modules).
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("granlog._version", "granlog.errors", "granlog._checks", "granlog.progress",
-     "granlog.outputs"),
+     "granlog.outputs", "granlog.processes"),
     ("granlog.mobility", "granlog.observables", "granlog.initial"),
     ("granlog.fields", "granlog.grid", "granlog.scenes", "granlog.scene"),
     ("granlog.kernels",),

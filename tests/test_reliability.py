@@ -336,3 +336,28 @@ def test_ctrl_c_on_a_local_cluster_is_one_line(tmp_path):
     assert rc == 130, err
     assert err.strip() == "granlog run: interrupted", err
     assert not (tmp_path / "out.nc").exists()
+
+
+PAPER_OUTPUTS = {"fig1-profiles.png", "fig2-compare.nc", "fig2-density.png",
+                 "fig2-knight-log.nc", "fig2-knight.nc", "fig2-run.nc", "fig3-profile.nc",
+                 "fig3-profiles.png", "fig3-run.nc", "fits.txt", "laws-fig2.png",
+                 "report.md"}
+
+
+def test_ctrl_c_in_the_paper_jobs_graph_is_one_line(tmp_path):
+    """Ctrl-C while the paper job's fits and figures run on 2 worker processes: the
+    workers (in the terminal's process group too) print nothing, the job one line, and
+    what is in the folder is whole (files finished by their tasks, no temporary)."""
+    out = tmp_path / "job"
+
+    def graph_started():  # its first tasks archive the runs (a temporary file first)
+        return out.exists() and any(p.name in PAPER_OUTPUTS for p in out.iterdir())
+
+    rc, err, waited = _interrupt(["paper", "--seeds", "4", "--workers", "2", "-o", "job",
+                                  "--no-progress"], tmp_path, after=0.05,
+                                 until=graph_started)
+    assert rc == 130, err
+    assert err.strip() == "granlog paper: interrupted"
+    assert waited < 3.0
+    left = {p.name for p in out.iterdir()}
+    assert left and left < PAPER_OUTPUTS  # some of the outputs, whole; not the report

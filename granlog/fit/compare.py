@@ -35,8 +35,6 @@ says why each fit was flagged; the ensemble verdict counts the flagged fits per 
 from __future__ import annotations
 
 import math
-import multiprocessing
-import sys
 import warnings
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -49,6 +47,7 @@ import xarray as xr
 
 from ..cf import COORD_META
 from ..errors import SceneError
+from ..processes import compute_on_processes
 from ..provenance import check_consistent
 from .attrs import fit_globals
 from .core import Errors, FloatArray, Refine, Separable, fit_along, refine_separable
@@ -236,20 +235,16 @@ def _fit_all(calls: Sequence[Call], workers: int) -> list[tuple[xr.Dataset, int]
     """Run the fits of every (law, window) group, in-process or on ``workers`` processes.
 
     With ``workers > 1`` each group is one task of :func:`dask.compute` with dask's
-    processes scheduler (forked workers on Linux, so that they start in milliseconds
-    with granlog already imported). Every group runs the same function either way:
+    processes scheduler (:func:`granlog.processes.compute_on_processes`: forked workers
+    on Linux, started in milliseconds with granlog already imported, Ctrl-C left to
+    this process). Every group runs the same function either way:
     the numbers are identical, only the wall time changes.
     """
     if workers <= 1 or len(calls) <= 1:
         return [call() for call in calls]
-    import dask
+    from dask import delayed  # keeps ``import granlog.fit`` light
 
-    ctx = "fork" if (sys.platform.startswith("linux")
-                     and "fork" in multiprocessing.get_all_start_methods()) else "spawn"
-    tasks = [dask.delayed(call, pure=False)() for call in calls]
-    with dask.config.set({"multiprocessing.context": ctx}):
-        out = dask.compute(*tasks, scheduler="processes", num_workers=int(workers))
-    return list(out)
+    return compute_on_processes([delayed(call, pure=False)() for call in calls], workers)
 
 
 def _nparams(laws: Sequence[str], nvary: Mapping[str, int]) -> npt.NDArray[np.int64]:

@@ -26,9 +26,7 @@ of the fit to sampling and window.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-import sys
 import time as _time
 from dataclasses import dataclass, field
 from importlib.resources import files
@@ -58,6 +56,7 @@ from ..plotting import (
     plot_profiles,
     preload,
 )
+from ..processes import compute_on_processes
 from ..progress import status
 from ..scene import Scene, log_times
 
@@ -243,15 +242,13 @@ def _workers(workers: int | None = None) -> int:
 
 
 def _compute(tasks: list[Any], workers: int) -> list[Any]:
-    """Compute dask.delayed ``tasks`` on ``workers`` processes (dask's processes scheduler,
-    forked on Linux so that the workers start with granlog loaded), or in this process."""
+    """Compute dask.delayed ``tasks`` on ``workers`` processes (forked on Linux, so that
+    the workers start with granlog loaded; Ctrl-C left to this process), or in this
+    process."""
     if workers <= 1:
         return list(dask.compute(*tasks, scheduler="synchronous"))
-    ctx = "fork" if (sys.platform.startswith("linux")
-                     and "fork" in multiprocessing.get_all_start_methods()) else "spawn"
-    with dask.config.set({"multiprocessing.context": ctx}):
-        return list(dask.compute(*tasks, scheduler="processes", num_workers=workers,
-                                 chunksize=1))  # one task at a time: the fits vary 20x
+    return compute_on_processes(tasks, workers, chunksize=1)  # one task at a time: the
+    # fits vary 20x
 
 
 def _knight_job(ds2: xr.Dataset, setup: PaperSetup, source: str, path: Path,

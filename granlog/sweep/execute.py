@@ -18,8 +18,6 @@ import json
 import logging
 import os
 import re
-import signal
-import threading
 import time
 import traceback
 import uuid
@@ -40,6 +38,7 @@ from ..errors import (
     SolverError,
     error_from_record,
 )
+from ..processes import sigint_ignored
 from ..progress import Bar, task_bar
 from .plan import Task
 from .store import DETAILS_ATTR, ERROR_ATTR, REASON_ATTR, SECONDS_ATTR, STATUS_ATTR
@@ -243,27 +242,6 @@ def check_workers(workers: Any) -> None:
 
 
 @contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """Start child processes with Ctrl-C ignored (only the driver handles it).
-
-    A LocalCluster's nanny and worker processes share the terminal's process group, so
-    Ctrl-C would reach each of them and every one would print its traceback; started
-    with SIGINT ignored they inherit that, and the driver stops them cleanly instead.
-    The disposition is the process's, so a Ctrl-C pressed during the second or so the
-    cluster takes to start is dropped (blocking it in this thread would not keep it:
-    NumPy's and SciPy's BLAS threads take it and drop it); press it again.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
-
-
-@contextmanager
 def _quiet_distributed() -> Iterator[None]:
     """Silence distributed's logging (workers stopping while busy warn on close)."""
     dlog = logging.getLogger("distributed")
@@ -336,7 +314,7 @@ def dask_client(client: Any = None, scheduler: str | None = None,
     cluster: Any = None
     local: Any = None
     try:
-        with _sigint_ignored():
+        with sigint_ignored():
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=":0", silence_logs=logging.CRITICAL)
             local = Client(cluster, set_as_default=False)
