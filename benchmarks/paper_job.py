@@ -97,7 +97,7 @@ def _cpu_per_task():
 
         def _posttask(self, key, result, dsk, state, id):
             k = str(key)
-            k = "compare_laws fits (24 (law, window) groups)" if k.startswith(
+            k = "compare_laws fits ((law, window) groups)" if k.startswith(
                 "compare fit: ") else k
             self.seconds[k] = (self.seconds.get(k, 0.0) + time.process_time()
                                - self.start.pop(key))

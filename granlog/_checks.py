@@ -34,7 +34,8 @@ def check_int(name: str, value: Any, *, lo: float | None = None,
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         else:
-            raise SceneError(f"{name} = {_fmt(value)} is not an integer")
+            allowed = "" if lo is None and hi is None else f": allowed {_range(lo, hi)}"
+            raise SceneError(f"{name} = {_fmt(value)} is not an integer{allowed}")
     value = int(value)
     if (lo is not None and value < lo) or (hi is not None and value > hi):
         raise SceneError(f"{name} = {value} is out of range: allowed {_range(lo, hi)}")

@@ -228,7 +228,8 @@ def test_paper_job_refuses_bad_workers_before_any_work(tmp_path, workers):
     from granlog.errors import SceneError
 
     out = tmp_path / "never"
-    with pytest.raises(SceneError, match=r"workers = .*need an integer >= 1"):
+    with pytest.raises(SceneError, match=r"workers = .* (is not an integer|is out of "
+                                         r"range): allowed >= 1$"):
         reproduce_paper(out, quick=True, workers=workers)
     assert not out.exists()
 

@@ -38,6 +38,7 @@ import numpy as np
 import xarray as xr
 from dask import delayed
 
+from .._checks import check_int
 from .._version import __version__
 from ..api import run
 from ..archive import to_netcdf
@@ -229,11 +230,7 @@ def _workers(workers: int | None = None) -> int:
     """Processes for the fits and figures: ``workers``, or the cores this process may use
     (at most 2) when None."""
     if workers is not None:
-        if isinstance(workers, bool) or not isinstance(workers, int | np.integer) \
-                or workers < 1:
-            raise SceneError(f"workers = {workers!r}: need an integer >= 1 (processes for "
-                             "the fits and figures), or None for the cores, at most 2")
-        return int(workers)
+        return check_int("workers", workers, lo=1)
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux

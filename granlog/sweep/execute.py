@@ -29,7 +29,7 @@ from typing import Any
 
 import xarray as xr
 
-from ..archive import NETCDF_LOCK, to_netcdf
+from ..archive import to_netcdf
 from ..engine import run_scene
 from ..errors import (
     ExecutionError,
@@ -159,8 +159,8 @@ def run_task(task: Task, store: str | os.PathLike[str] | None = None,
         part.attrs.update({STATUS_ATTR: status, REASON_ATTR: reason, SECONDS_ATTR: seconds})
         if error:
             part.attrs.update({ERROR_ATTR: error, DETAILS_ATTR: json.dumps(details)})
-        with NETCDF_LOCK:  # to_netcdf writes in-memory data without asking for a client
-            to_netcdf(part, Path(store) / f"{task.name}.nc", complevel=1)
+        # the writer takes the NetCDF lock, and writes in-memory data without a client
+        to_netcdf(part, Path(store) / f"{task.name}.nc", complevel=1)
         rec.stored = True
     return rec
 
